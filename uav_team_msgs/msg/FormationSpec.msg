@@ -9,7 +9,8 @@ string leader                     # leader id (consensus, pursuit); "" if none
 uint32 adjacency_size             # n: adjacency is n x n over `members` (+ leader last, if any)
 float64[] adjacency               # row-major a_ij (a_ij > 0: i listens to j)
 geometry_msgs/Point[] offsets     # m, ENU formation offsets delta_i, one per member
-geometry_msgs/Point center        # m, ENU: target / formation centre
+string target_id                  # target the formation is centred on (bearing law: the bearing source)
+geometry_msgs/Point center        # m, ENU: target / formation centre (as planned)
 bool has_center                   # false: bearing law with a free centre (rho = 1)
 string[] gain_names               # e.g. ["k", "rho"], ["beta0".."beta3"], ["F", "k_drag"]
 float64[] gain_values             # same length as gain_names

@@ -1,0 +1,18 @@
+"""Names and QoS used by the level-1 agents (the contract lives in uav_team_common.names)."""
+
+from uav_team_common.names import (  # noqa: F401  (re-exported)
+    AUTOPILOT_SETPOINT,
+    AUTOPILOT_STATUS,
+    BEARINGS,
+    CLOCK,
+    COMMAND_QOS,
+    DETECTIONS,
+    GUIDANCE_COMMAND,
+    LATCHED_QOS,
+    ODOM_QOS,
+    SENSOR_QOS,
+    SIM_GROUND_TRUTH,
+    SIM_ODOM,
+    STATE,
+    VEHICLE_COMMAND_SRV,
+)

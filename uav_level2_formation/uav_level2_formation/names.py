@@ -1,0 +1,16 @@
+"""Names and QoS used by the level-2 agents (the contract lives in uav_team_common.names)."""
+
+from uav_team_common.names import (  # noqa: F401  (re-exported)
+    BEARINGS,
+    COMMAND_QOS,
+    DETECTIONS,
+    FORMATION_COMMAND,
+    FORMATION_SPEC,
+    GUIDANCE_COMMAND,
+    LATCHED_QOS,
+    MISSION_STATUS,
+    MISSION_TASK,
+    SENSOR_QOS,
+    STATE,
+    VEHICLE_COMMAND_SRV,
+)

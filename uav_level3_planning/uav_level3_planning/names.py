@@ -1,0 +1,11 @@
+"""Names and QoS used by the level-3 agents (the contract lives in uav_team_common.names)."""
+
+from uav_team_common.names import (  # noqa: F401  (re-exported)
+    APPROVE_PLAN_SRV,
+    COMMAND_QOS,
+    LATCHED_QOS,
+    MISSION_STATUS,
+    MISSION_TASK,
+    TEAM_PLAN,
+    vehicle_topic,
+)

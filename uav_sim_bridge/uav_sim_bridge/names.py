@@ -1,0 +1,14 @@
+"""Names and QoS used by the simulator bridge (the contract lives in uav_team_common.names)."""
+
+from uav_team_common.names import (  # noqa: F401  (re-exported)
+    AUTOPILOT_SETPOINT,
+    AUTOPILOT_STATUS,
+    CLOCK,
+    CLOCK_QOS,
+    COMMAND_QOS,
+    ODOM_QOS,
+    SENSOR_QOS,
+    SIM_GROUND_TRUTH,
+    SIM_ODOM,
+    vehicle_topic,
+)

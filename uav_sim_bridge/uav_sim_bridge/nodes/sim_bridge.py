@@ -1,0 +1,311 @@
+"""sim_bridge (/sim): JSBSim 6-DOF team simulator with baseline autopilots and /clock.
+
+    ros2 run uav_sim_bridge sim_bridge --ros-args -p scenario_file:=circle5.yaml [-p lockstep:=true]
+
+Publishes   /clock, /<id>/sim/odom (nav_msgs/Odometry, ground truth: pose ENU,
+            twist in base_link FLU), /<id>/autopilot/status (AutopilotStatus),
+            /sim/ground_truth (TrackArray: every vehicle and target)
+Subscribes  /<id>/autopilot/setpoint (AutopilotSetpoint)
+
+Time: real time at `real_time_factor`, or lockstep: at every control tick
+(`lockstep_rate`) the simulator waits until every vehicle's setpoint stamped
+with that tick has arrived, so a run goes as fast as the stack can answer.
+The scenario is validated before anything is published; a bad file ends the
+process with status 2 and a message naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from ament_index_python.packages import get_package_share_directory
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from uav_sim_bridge import names
+from uav_sim_bridge.frames import quaternion_from_euler, quaternion_rotate
+from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
+from uav_sim_bridge.scenario import ConfigError, load_scenario
+from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
+from uav_team_common.params import Param, declare
+from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, Track, TrackArray
+
+CLASS_TARGET, CLASS_VEHICLE = 1, 3
+
+PARAMS = (
+    Param("scenario_file", "", "Scenario YAML (absolute, or relative to share/uav_sim_bridge/scenarios)"),
+    Param("real_time_factor", 1.0, "Simulated seconds per wall second when not in lockstep", "", 0.01, 1000.0),
+    Param("lockstep", False, "Advance only when every vehicle's setpoint for the tick has arrived"),
+    Param("lockstep_rate", 20.0, "Control tick rate the lockstep waits on (= vehicle_control rate)", "Hz", 1.0, 120.0),
+    Param("lockstep_timeout", 10.0, "Wall time to wait for a tick's setpoints before going on without them", "s", 0.1, 3600.0),
+    Param("start_timeout", 120.0, "Lockstep: wall time to wait for every vehicle's controller at start", "s", 0.0, 3600.0),
+    Param("physics_rate", 120.0, "JSBSim integration rate", "Hz", 10.0, 2000.0),
+    Param("autopilot_rate", 50.0, "Baseline autopilot loop rate", "Hz", 1.0, 500.0),
+    Param("odom_rate", 50.0, "Rate of /<id>/sim/odom", "Hz", 1.0, 500.0),
+    Param("status_rate", 5.0, "Rate of /<id>/autopilot/status", "Hz", 0.1, 100.0),
+    Param("ground_truth_rate", 10.0, "Rate of /sim/ground_truth", "Hz", 0.1, 500.0),
+    Param("clock_rate", 50.0, "Rate of /clock (also published at every lockstep tick)", "Hz", 1.0, 2000.0),
+    Param("setpoint_timeout", 1.0, "A vehicle whose setpoints are older than this holds its last command", "s", 0.05, 60.0),
+    Param("duration", -1.0, "Stop after this much simulated time; -1 = the scenario's, 0 = never", "s", -1.0, 1e7),
+    Param("record_dir", "", "If set, write the ground-truth time series there (trajectories.csv)"),
+)
+
+
+def _resolve(path: str) -> Path:
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    return Path(get_package_share_directory("uav_sim_bridge")) / "scenarios" / path
+
+
+def _stamp(t: float) -> Time:
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+class SimBridge(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_bridge", namespace="/sim")
+        p = declare(self, PARAMS)
+        if not p["scenario_file"]:
+            raise ConfigError("<parameter>", "scenario_file", "required: the scenario YAML to simulate")
+        self.p = p
+        self.scenario = load_scenario(_resolve(p["scenario_file"]))
+        self.sim = TeamSimulator(self.scenario, p["physics_rate"], p["autopilot_rate"])
+        self.ids = self.scenario.vehicle_ids()
+        self.duration = self.scenario.duration if p["duration"] < 0 else p["duration"]
+        pr = p["physics_rate"]
+        self.sched = {
+            "odom": Periodic(p["odom_rate"], pr),
+            "status": Periodic(p["status_rate"], pr),
+            "truth": Periodic(p["ground_truth_rate"], pr),
+            "clock": Periodic(p["clock_rate"], pr),
+            "tick": Periodic(p["lockstep_rate"], pr),
+        }
+        self.last_setpoint = {v: -math.inf for v in self.ids}  # sim time of the newest setpoint received
+        self.answered = {v: -math.inf for v in self.ids}  # stamp of the newest setpoint
+        self.rejected = {v: 0 for v in self.ids}
+        self.lockstep_misses = 0
+        self.records: list[tuple] = []
+
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS)
+        self.pub_truth = self.create_publisher(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
+        self.pub_odom = {v: self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS) for v in self.ids}
+        self.pub_status = {
+            v: self.create_publisher(AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS) for v in self.ids
+        }
+        for v in self.ids:
+            self.create_subscription(
+                AutopilotSetpoint, names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
+                lambda m, v=v: self._on_setpoint(v, m), names.COMMAND_QOS,
+            )
+        mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
+        self.get_logger().info(
+            f"scenario '{self.scenario.name}' ({self.scenario.file}): {len(self.ids)} vehicles {self.ids}, "
+            f"{len(self.scenario.targets)} targets, {mode}, duration {self.duration:g} s"
+        )
+
+    # -- inputs -------------------------------------------------------------------
+    def _on_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        self.answered[vid] = max(self.answered[vid], t)
+        if m.mode == AutopilotSetpoint.MODE_HOLD:
+            self.last_setpoint[vid] = self.sim.t
+            return  # keep flying the current command
+        if m.mode != AutopilotSetpoint.MODE_HEADING_ALT_SPEED:
+            self._reject(vid, f"mode {m.mode} is not supported by the fixed-wing autopilot (HEADING_ALT_SPEED, HOLD)")
+            return
+        cmd = HeadingAltSpeedCommand(yaw=m.yaw, yaw_rate=m.yaw_rate, altitude=m.altitude, airspeed=m.airspeed)
+        why = setpoint_is_valid(cmd)
+        if why:
+            self._reject(vid, why)
+            return
+        self.sim.set_command(vid, cmd)
+        self.last_setpoint[vid] = self.sim.t
+
+    def _reject(self, vid: str, why: str) -> None:
+        self.rejected[vid] += 1
+        self.get_logger().warn(f"{vid}: rejected setpoint ({why}); {self.rejected[vid]} so far", throttle_duration_sec=5.0)
+
+    # -- outputs ------------------------------------------------------------------
+    def _odom(self, vid: str, s: AircraftState, stamp) -> Odometry:
+        m = Odometry()
+        m.header.stamp = stamp
+        m.header.frame_id = "map"
+        m.child_frame_id = f"{vid}/base_link"
+        pp = m.pose.pose
+        pp.position.x, pp.position.y, pp.position.z = (float(x) for x in s.position)
+        q = quaternion_from_euler(*(float(a) for a in s.rpy))
+        pp.orientation.x, pp.orientation.y, pp.orientation.z, pp.orientation.w = (float(x) for x in q)
+        # REP 105 / nav_msgs: twist in the child frame (base_link, FLU).
+        q_inv = np.array([-q[0], -q[1], -q[2], q[3]])
+        v_body = quaternion_rotate(q_inv, s.velocity)
+        tw = m.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = (float(x) for x in v_body)
+        tw.angular.x, tw.angular.y, tw.angular.z = (float(x) for x in s.body_rates)
+        return m
+
+    def _publish(self, states: dict[str, AircraftState], force_clock: bool = False) -> None:
+        k, t = self.sim.k, self.sim.t
+        stamp = _stamp(t)
+        if self.sched["clock"].due(k) or force_clock:
+            self.pub_clock.publish(Clock(clock=stamp))
+        if self.sched["odom"].due(k):
+            for vid, s in states.items():
+                self.pub_odom[vid].publish(self._odom(vid, s, stamp))
+        if self.sched["status"].due(k):
+            for vid in self.ids:
+                self.pub_status[vid].publish(self._status(vid, t, stamp))
+        if self.sched["truth"].due(k):
+            self.pub_truth.publish(self._truth(states, stamp))
+            if self.p["record_dir"]:
+                for vid, s in states.items():
+                    self.records.append((round(t, 6), vid, *(round(float(x), 3) for x in s.position), round(float(s.rpy[2]), 5), round(float(s.airspeed), 3)))
+
+    def _status(self, vid: str, t: float, stamp) -> AutopilotStatus:
+        age = t - self.last_setpoint[vid]
+        m = AutopilotStatus(vehicle_id=vid, autopilot_type=AutopilotStatus.AUTOPILOT_SIMULATED)
+        m.header.stamp = stamp
+        m.vehicle_model = next(v.model for v in self.scenario.vehicles if v.id == vid)
+        m.mode = "HEADING_ALT_SPEED" if age <= self.p["setpoint_timeout"] else "HOLD_LAST_SETPOINT"
+        m.setpoint_mode = AutopilotSetpoint.MODE_HEADING_ALT_SPEED
+        m.armed, m.link_ok = True, True
+        m.last_setpoint_age = float(age) if math.isfinite(age) else -1.0
+        m.battery_fraction = float("nan")
+        m.fuel_fraction = float("nan")
+        m.throttle = float(self.sim.vehicles[vid].aircraft.last_command.throttle)
+        return m
+
+    def _truth(self, states: dict[str, AircraftState], stamp) -> TrackArray:
+        out = TrackArray()
+        out.header.stamp = stamp
+        out.header.frame_id = "map"
+        for vid, s in states.items():
+            tr = Track(track_id=vid, object_class=CLASS_VEHICLE, sources=["sim"])
+            tr.header = out.header
+            tr.position.x, tr.position.y, tr.position.z = (float(x) for x in s.position)
+            tr.velocity.x, tr.velocity.y, tr.velocity.z = (float(x) for x in s.velocity)
+            out.tracks.append(tr)
+        for tg in self.sim.targets():
+            tr = Track(track_id=tg.id, object_class=CLASS_TARGET, sources=["sim"])
+            tr.header = out.header
+            tr.position.x, tr.position.y, tr.position.z = (float(x) for x in tg.position)
+            tr.velocity.x, tr.velocity.y, tr.velocity.z = (float(x) for x in tg.velocity)
+            out.tracks.append(tr)
+        return out
+
+    def write_record(self) -> None:
+        d = self.p["record_dir"]
+        if not d:
+            return
+        Path(d).mkdir(parents=True, exist_ok=True)
+        f = Path(d) / "trajectories.csv"
+        with f.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t", "vehicle_id", "x", "y", "z", "yaw", "airspeed"])
+            w.writerows(self.records)
+        self.get_logger().info(f"wrote {len(self.records)} samples to {f}")
+
+    # -- the loop -----------------------------------------------------------------
+    def _all_answered(self, t: float) -> list[str]:
+        return [v for v in self.ids if self.answered[v] < t - 1e-6]
+
+    def _wait(self, ex: SingleThreadedExecutor, ready, timeout: float, what: str) -> bool:
+        """Spin until ready() is true or `timeout` wall seconds passed; re-publish time meanwhile."""
+        t0 = time.monotonic()
+        last_pub = t0
+        while rclpy.ok():
+            if ready():
+                return True
+            now = time.monotonic()
+            if now - t0 > timeout:
+                return False
+            if now - last_pub > 0.5:  # late joiners (volatile QoS) need the current time and state
+                last_pub = now
+                stamp = _stamp(self.sim.t)
+                self.pub_clock.publish(Clock(clock=stamp))
+                for vid, s in self.sim.states().items():
+                    self.pub_odom[vid].publish(self._odom(vid, s, stamp))
+                self.pub_truth.publish(self._truth(self.sim.states(), stamp))
+                self.get_logger().info(f"waiting for {what}", throttle_duration_sec=10.0)
+            ex.spin_once(timeout_sec=0.002)
+        return False
+
+    def run(self, ex: SingleThreadedExecutor) -> None:
+        p = self.p
+        lockstep = p["lockstep"]
+        self._publish(self.sim.states(), force_clock=True)
+        if lockstep:
+            def controllers_up() -> bool:
+                return all(
+                    self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) > 0
+                    and self.count_subscribers(names.vehicle_topic(v, names.SIM_ODOM)) > 0
+                    for v in self.ids
+                )
+
+            if not self._wait(ex, controllers_up, p["start_timeout"], "every vehicle's sensing and vehicle control"):
+                missing = [v for v in self.ids if self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) == 0]
+                self.get_logger().warn(f"starting without controllers for {missing} after {p['start_timeout']:g} s")
+        wall0 = time.monotonic()
+        t_wall_report = wall0
+        rtf = p["real_time_factor"]
+        while rclpy.ok():
+            if self.duration > 0 and self.sim.t >= self.duration - 1e-9:
+                self.get_logger().info(f"duration {self.duration:g} s reached; {self.lockstep_misses} lockstep ticks timed out")
+                return
+            self.sim.step()
+            tick = lockstep and self.sched["tick"].due(self.sim.k)
+            states = self.sim.states()
+            self._publish(states, force_clock=tick)
+            if tick:
+                t = self.sim.t
+                ok = self._wait(ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}")
+                if not ok and rclpy.ok():
+                    self.lockstep_misses += 1
+                    self.get_logger().warn(
+                        f"lockstep: no setpoint for t={t:.2f} s from {self._all_answered(t)} within {p['lockstep_timeout']:g} s; going on",
+                        throttle_duration_sec=5.0,
+                    )
+            elif not lockstep:
+                target = wall0 + self.sim.t / rtf
+                while rclpy.ok():
+                    left = target - time.monotonic()
+                    if left <= 0:
+                        break
+                    ex.spin_once(timeout_sec=left)
+            ex.spin_once(timeout_sec=0)
+            now = time.monotonic()
+            if now - t_wall_report > 10.0:
+                self.get_logger().info(f"t = {self.sim.t:.1f} s, real-time factor {self.sim.t / (now - wall0):.2f}")
+                t_wall_report = now
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = SimBridge()
+    except (ConfigError, ValueError, RuntimeError) as exc:
+        print(f"[sim_bridge] refusing to start: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        node.run(ex)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.write_record()
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown()
+    return 0

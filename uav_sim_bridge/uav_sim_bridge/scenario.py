@@ -1,0 +1,136 @@
+"""Scenario files (ARCHITECTURE section 7): read, validate, and describe a run.
+
+Pure Python. Every problem is reported as ``ConfigError`` naming the file, the
+key path and what was expected; nothing is guessed or silently defaulted except
+the documented optional keys.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from uav_team_common.config_reader import ConfigError, Reader, load_yaml
+
+#: Vehicle models the simulator can fly (issue 3 adds more).
+VEHICLE_MODELS = ("zagi_mav",)
+_ID = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class GeodeticOrigin:
+    lat: float  # deg
+    lon: float  # deg
+    alt: float  # m above the WGS-84 ellipsoid
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    id: str
+    model: str
+    position: tuple[float, float, float]  # m, ENU
+    yaw: float  # rad, ENU (CCW from east)
+    airspeed: float  # m/s
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    id: str
+    position: tuple[float, float, float]  # m, ENU
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    file: str
+    origin: GeodeticOrigin
+    seed: int
+    duration: float  # s of simulated time; 0 = until stopped
+    vehicles: tuple[VehicleSpec, ...]
+    targets: tuple[TargetSpec, ...] = ()
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
+    description: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def vehicle_ids(self) -> list[str]:
+        return [v.id for v in self.vehicles]
+
+
+def _check_id(r: Reader, key: str, seen: set[str]) -> str:
+    v = r.str(key)
+    if not _ID.match(v):
+        raise r.error(key, f"expected a lowercase id like 'uav1' (letters, digits, _), got {v!r}")
+    if v in seen:
+        raise r.error(key, f"duplicate id {v!r}")
+    seen.add(v)
+    return v
+
+
+def _yaw(r: Reader) -> float:
+    if r.has("yaw") and r.has("yaw_deg"):
+        raise r.error("yaw", "give either yaw (rad) or yaw_deg, not both")
+    if r.has("yaw_deg"):
+        return math.radians(r.float("yaw_deg", min=-360.0, max=360.0, unit="deg"))
+    return r.float("yaw", min=-2 * math.pi, max=2 * math.pi, unit="rad")
+
+
+def load_scenario(file: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file. Raises ConfigError."""
+    root = load_yaml(file)
+    name = root.str("name")
+    description = root.str("description", "") if root.has("description") else ""
+    o = root.section("origin")
+    origin = GeodeticOrigin(
+        lat=o.float("lat", min=-90.0, max=90.0, unit="deg"),
+        lon=o.float("lon", min=-180.0, max=180.0, unit="deg"),
+        alt=o.float("alt", min=-500.0, max=10000.0, unit="m"),
+    )
+    o.done()
+    seed = root.int("seed", 0, min=0)
+    duration = root.float("duration", min=0.0, unit="s")
+    wind = root.vector("wind", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+
+    ids: set[str] = set()
+    vehicles = []
+    for v in root.sections("vehicles", min_len=1):
+        vid = _check_id(v, "id", ids)
+        model = v.str("model", choices=VEHICLE_MODELS)
+        pos = v.vector("position", 3, unit="m ENU")
+        yaw = _yaw(v)
+        airspeed = v.float("airspeed", min=0.0, max=100.0, unit="m/s")
+        v.done()
+        vehicles.append(VehicleSpec(vid, model, pos, yaw, airspeed))
+
+    targets = []
+    for t in root.sections("targets", []):
+        tid = _check_id(t, "id", ids)
+        pos = t.vector("position", 3, unit="m ENU")
+        vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+        t.done()
+        targets.append(TargetSpec(tid, pos, vel))
+    root.done()
+    return Scenario(
+        name=name,
+        file=str(file),
+        origin=origin,
+        seed=seed,
+        duration=duration,
+        vehicles=tuple(vehicles),
+        targets=tuple(targets),
+        wind=wind,
+        description=description,
+    )
+
+
+__all__ = [
+    "ConfigError",
+    "GeodeticOrigin",
+    "Scenario",
+    "TargetSpec",
+    "VehicleSpec",
+    "VEHICLE_MODELS",
+    "load_scenario",
+]

@@ -1,0 +1,90 @@
+"""Process entry points: one agent per process, or a level's agents for many vehicles.
+
+`run_agent` serves ``ros2 run <pkg> <agent> --ros-args -r __ns:=/uav1 ...``;
+`run_stack` serves the ``*_stack`` executables that host a level's agents for a
+list of vehicles in one process (``--vehicles uav1,uav2``), with identical node
+names and topics. Both exit with status 2 and a one-line reason when a node
+refuses its configuration, and shut down cleanly on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from uav_team_common.config_reader import ConfigError
+
+NodeFactory = Callable[..., Node]
+
+
+class AgentConfigError(RuntimeError):
+    """A node refuses to start with its parameters; the message says why."""
+
+
+def vehicle_id_of(node: Node) -> str:
+    """The vehicle a per-vehicle node serves: its namespace without the slash."""
+    ns = node.get_namespace().strip("/")
+    if not ns or "/" in ns:
+        raise AgentConfigError(
+            f"{node.get_name()}: must run in a vehicle namespace like /uav1 (got '{node.get_namespace()}'); "
+            "use --ros-args -r __ns:=/uav1"
+        )
+    return ns
+
+
+def _spin(nodes: list[Node]) -> int:
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _create(factories: Sequence[Callable[[], Node]], what: str) -> list[Node] | None:
+    nodes: list[Node] = []
+    try:
+        for f in factories:
+            nodes.append(f())
+    except (AgentConfigError, ConfigError, ValueError) as exc:
+        print(f"[{what}] refusing to start: {exc}", file=sys.stderr, flush=True)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+        return None
+    return nodes
+
+
+def run_agent(cls: NodeFactory, args: Sequence[str] | None = None) -> int:
+    """Main of a single-agent executable."""
+    rclpy.init(args=args)
+    nodes = _create([cls], cls.__name__)
+    return 2 if nodes is None else _spin(nodes)
+
+
+def run_stack(prog: str, classes: Sequence[NodeFactory], args: Sequence[str] | None = None) -> int:
+    """Main of a ``*_stack`` executable: every class, once per vehicle namespace."""
+    argv = list(sys.argv if args is None else args)
+    user_args = rclpy.utilities.remove_ros_args(argv)[1:]
+    parser = argparse.ArgumentParser(prog=prog, description=f"Host {', '.join(c.__name__ for c in classes)} for several vehicles.")
+    parser.add_argument("--vehicles", required=True, help="comma-separated vehicle ids, e.g. uav1,uav2,uav3")
+    opts = parser.parse_args(user_args)
+    vehicles = [v.strip().strip("/") for v in opts.vehicles.split(",") if v.strip()]
+    if not vehicles or len(set(vehicles)) != len(vehicles):
+        parser.error(f"--vehicles needs distinct ids, got {opts.vehicles!r}")
+    rclpy.init(args=argv)
+    factories = [lambda c=c, v=v: c(namespace="/" + v) for v in vehicles for c in classes]
+    nodes = _create(factories, prog)
+    return 2 if nodes is None else _spin(nodes)
