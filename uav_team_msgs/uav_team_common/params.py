@@ -44,10 +44,33 @@ def _descriptor(p: Param) -> ParameterDescriptor:
     return d
 
 
+def _checked(p: Param, value: Any) -> Any:
+    """The value in the parameter's own type, or ValueError saying what is wrong."""
+    want = type(p.default)
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)  # `-p duration:=60` arrives as an integer
+    if type(value) is not want:
+        raise ValueError(f"parameter '{p.name}': expected {want.__name__}, got {type(value).__name__} {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"parameter '{p.name}': expected a finite number, got {value}")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        unit = f" {p.unit}" if p.unit else ""
+        if p.min is not None and value < p.min:
+            raise ValueError(f"parameter '{p.name}': {value}{unit} is below the minimum {p.min}{unit}")
+        if p.max is not None and value > p.max:
+            raise ValueError(f"parameter '{p.name}': {value}{unit} is above the maximum {p.max}{unit}")
+    return value
+
+
 def declare(node: Node, params: list[Param] | tuple[Param, ...]) -> dict[str, Any]:
-    """Declare every parameter and return {name: value} as set at start-up."""
+    """Declare every parameter and return {name: value} as set at start-up.
+
+    Raises ValueError naming the parameter for a wrong type or an out-of-range value.
+    """
     out: dict[str, Any] = {}
     for p in params:
-        value = node.declare_parameter(p.name, p.default, _descriptor(p)).value
-        out[p.name] = value
+        d = _descriptor(p)
+        d.dynamic_typing = True  # so an integer given for a float is ours to convert, not a crash
+        value = node.declare_parameter(p.name, p.default, d).value
+        out[p.name] = _checked(p, value)
     return out

@@ -37,6 +37,25 @@ def vehicle_id_of(node: Node) -> str:
     return ns
 
 
+def share_clock(nodes: Sequence[Node]) -> None:
+    """Drive every node's clock from the first node's /clock subscription.
+
+    Each rclpy node with use_sim_time subscribes to /clock itself; a stack of 25
+    nodes would take 25 callbacks per clock message. Node names, parameters and
+    behaviour are unchanged; only the redundant subscriptions go. (rclpy keeps
+    the TimeSource private; `_time_source` is the attribute rclpy 7 uses.)
+    """
+    src = getattr(nodes[0], "_time_source", None) if nodes else None
+    if src is None or not src.ros_time_is_active:
+        return
+    for n in nodes[1:]:
+        ts = getattr(n, "_time_source", None)
+        if ts is None or not ts.ros_time_is_active:
+            continue
+        ts.ros_time_is_active = False  # drops this node's own /clock subscription
+        src.attach_clock(n.get_clock())
+
+
 def _spin(nodes: list[Node]) -> int:
     executor = SingleThreadedExecutor()
     for n in nodes:
@@ -87,4 +106,7 @@ def run_stack(prog: str, classes: Sequence[NodeFactory], args: Sequence[str] | N
     rclpy.init(args=argv)
     factories = [lambda c=c, v=v: c(namespace="/" + v) for v in vehicles for c in classes]
     nodes = _create(factories, prog)
-    return 2 if nodes is None else _spin(nodes)
+    if nodes is None:
+        return 2
+    share_clock(nodes)
+    return _spin(nodes)

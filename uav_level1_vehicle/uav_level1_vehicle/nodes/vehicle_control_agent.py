@@ -10,8 +10,10 @@ Service     vehicle_control/command (VehicleCommand): follow_guidance, hold, orb
 from __future__ import annotations
 
 import math
+import time
 
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from uav_level1_vehicle import names
@@ -40,6 +42,11 @@ PARAMS = (
     Param("min_altitude", 20.0, "Envelope/geofence: minimum altitude (ENU z)", "m", -1000.0, 10000.0),
     Param("max_altitude", 400.0, "Envelope/geofence: maximum altitude (ENU z)", "m", -1000.0, 10000.0),
     Param("hold_radius", 0.0, "Loiter radius when holding; 0 = 1.5 x minimum turn radius", "m", 0.0, 10000.0),
+    Param(
+        "resend_period", 0.5,
+        "Wall time without a published setpoint after which one is sent anyway "
+        "(covers a lockstep simulator waiting on a tick whose message was lost)", "s", 0.05, 60.0,
+    ),
 )
 
 
@@ -66,6 +73,9 @@ class VehicleControlAgent(Node):
         self.create_subscription(GuidanceCommand, names.GUIDANCE_COMMAND, self._on_guidance, names.COMMAND_QOS)
         self.create_service(VehicleCommand, names.VEHICLE_COMMAND_SRV, self._on_command)
         self.create_timer(1.0 / p["rate"], self._tick)
+        self.resend_period = p["resend_period"]
+        self._last_pub_wall = time.monotonic()
+        self.create_timer(p["resend_period"], self._resend, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_state(self, msg: VehicleState) -> None:
         if not state_is_finite(msg):
@@ -113,7 +123,12 @@ class VehicleControlAgent(Node):
         log(f"order {order!r}: {res.message}")
         return res
 
+    def _resend(self) -> None:
+        if time.monotonic() - self._last_pub_wall >= self.resend_period:
+            self._tick()
+
     def _tick(self) -> None:
+        self._last_pub_wall = time.monotonic()
         now = self.get_clock().now()
         if self.snapshot is None:  # no state yet: ask the autopilot to keep its current command
             self.pub.publish(self._setpoint(now, AutopilotSetpoint.MODE_HOLD, None))

@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from uav_sim_bridge import names
-from uav_sim_bridge.frames import quaternion_from_euler, quaternion_rotate
+from uav_sim_bridge.frames import quaternion_from_euler
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import ConfigError, load_scenario
 from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
@@ -70,6 +70,18 @@ def _resolve(path: str) -> Path:
 def _stamp(t: float) -> Time:
     sec = math.floor(t)
     return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def _rotate_inverse(q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+    """Rotate v by the inverse of unit quaternion q = (x, y, z, w) (map -> body); plain floats, it is hot."""
+    x, y, z, w = -float(q[0]), -float(q[1]), -float(q[2]), float(q[3])
+    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
+    )
 
 
 class SimBridge(Node):
@@ -147,29 +159,36 @@ class SimBridge(Node):
         q = quaternion_from_euler(*(float(a) for a in s.rpy))
         pp.orientation.x, pp.orientation.y, pp.orientation.z, pp.orientation.w = (float(x) for x in q)
         # REP 105 / nav_msgs: twist in the child frame (base_link, FLU).
-        q_inv = np.array([-q[0], -q[1], -q[2], q[3]])
-        v_body = quaternion_rotate(q_inv, s.velocity)
+        v_body = _rotate_inverse(q, s.velocity)
         tw = m.twist.twist
         tw.linear.x, tw.linear.y, tw.linear.z = (float(x) for x in v_body)
         tw.angular.x, tw.angular.y, tw.angular.z = (float(x) for x in s.body_rates)
         return m
 
-    def _publish(self, states: dict[str, AircraftState], force_clock: bool = False) -> None:
+    def _publish(self, force_clock: bool = False) -> bool:
+        """Publish whatever is due at this step; True if anything was."""
         k, t = self.sim.k, self.sim.t
+        due = {name: sched.due(k) for name, sched in self.sched.items() if name != "tick"}
+        if force_clock:
+            due["clock"] = True
+        if not any(due.values()):
+            return False
         stamp = _stamp(t)
-        if self.sched["clock"].due(k) or force_clock:
+        if due["clock"]:
             self.pub_clock.publish(Clock(clock=stamp))
-        if self.sched["odom"].due(k):
+        states = self.sim.states() if (due["odom"] or due["truth"]) else {}
+        if due["odom"]:
             for vid, s in states.items():
                 self.pub_odom[vid].publish(self._odom(vid, s, stamp))
-        if self.sched["status"].due(k):
+        if due["status"]:
             for vid in self.ids:
                 self.pub_status[vid].publish(self._status(vid, t, stamp))
-        if self.sched["truth"].due(k):
+        if due["truth"]:
             self.pub_truth.publish(self._truth(states, stamp))
             if self.p["record_dir"]:
                 for vid, s in states.items():
                     self.records.append((round(t, 6), vid, *(round(float(x), 3) for x in s.position), round(float(s.rpy[2]), 5), round(float(s.airspeed), 3)))
+        return True
 
     def _status(self, vid: str, t: float, stamp) -> AutopilotStatus:
         age = t - self.last_setpoint[vid]
@@ -243,7 +262,7 @@ class SimBridge(Node):
     def run(self, ex: SingleThreadedExecutor) -> None:
         p = self.p
         lockstep = p["lockstep"]
-        self._publish(self.sim.states(), force_clock=True)
+        self._publish(force_clock=True)
         if lockstep:
             def controllers_up() -> bool:
                 return all(
@@ -264,8 +283,7 @@ class SimBridge(Node):
                 return
             self.sim.step()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
-            states = self.sim.states()
-            self._publish(states, force_clock=tick)
+            published = self._publish(force_clock=tick)
             if tick:
                 t = self.sim.t
                 ok = self._wait(ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}")
@@ -282,7 +300,8 @@ class SimBridge(Node):
                     if left <= 0:
                         break
                     ex.spin_once(timeout_sec=left)
-            ex.spin_once(timeout_sec=0)
+            if published:  # take in setpoints at the output rate, not every physics step
+                ex.spin_once(timeout_sec=0)
             now = time.monotonic()
             if now - t_wall_report > 10.0:
                 self.get_logger().info(f"t = {self.sim.t:.1f} s, real-time factor {self.sim.t / (now - wall0):.2f}")
