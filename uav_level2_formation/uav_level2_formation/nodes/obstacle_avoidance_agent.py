@@ -24,8 +24,8 @@ from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, Vehicl
 G = 9.80665
 
 PARAMS = (
-    Param("safety_radius", 30.0, "Keep other vehicles outside this distance", "m", 0.1, 10000.0),
-    Param("lookahead", 5.0, "Horizon for predicted closest approach; 0 = react only inside the radius", "s", 0.0, 120.0),
+    Param("safety_radius", 40.0, "Keep other vehicles outside this distance", "m", 0.1, 10000.0),
+    Param("lookahead", 8.0, "Horizon for predicted closest approach; 0 = react only inside the radius", "s", 0.0, 120.0),
     Param("max_bank_deg", 30.0, "Bank limit that sets the avoidance turn rate", "deg", 1.0, 80.0),
     Param("detection_timeout", 1.0, "Detections older than this are ignored", "s", 0.01, 60.0),
 )

@@ -263,6 +263,7 @@ class SimBridge(Node):
         p = self.p
         lockstep = p["lockstep"]
         self._publish(force_clock=True)
+        self.sched["tick"].due(0)  # ticks are answered from t = 1/lockstep_rate on
         if lockstep:
             def controllers_up() -> bool:
                 return all(

@@ -1,0 +1,194 @@
+"""Integration-test harness: real nodes as processes, a test-side rclpy node.
+
+- `Launcher` starts ``ros2 run <pkg> <exe> --ros-args ...`` in its own process
+  group (setsid), logs each process to a file, and stops every group with
+  SIGTERM (then SIGKILL) at teardown.
+- `TestNode` is a test-side rclpy node: subscribe, wait for messages, graph
+  and services with bounded timeouts. It spins only inside its wait calls, so
+  nothing runs behind a test's back.
+- Every wait has a timeout and says what it was waiting for when it expires.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    cmd: list[str]
+    log: Path
+    proc: subprocess.Popen
+    pgid: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.pgid = self.proc.pid  # start_new_session=True: the child leads its own group
+
+    def output(self) -> str:
+        try:
+            return self.log.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    def alive(self) -> bool:
+        return group_alive(self.pgid)
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to exit by itself; its exit code."""
+        return self.proc.wait(timeout=timeout)
+
+    def stop(self, grace: float = 5.0) -> None:
+        """SIGTERM the whole group; SIGKILL whatever is left after `grace` seconds."""
+        for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 2.0)):
+            try:
+                os.killpg(self.pgid, sig)
+            except ProcessLookupError:
+                break
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and group_alive(self.pgid):
+                try:
+                    self.proc.wait(timeout=0.05)
+                except subprocess.TimeoutExpired:
+                    pass
+            if not group_alive(self.pgid):
+                break
+        try:
+            self.proc.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            pass
+
+
+def group_alive(pgid: int) -> bool:
+    """True while any process of the group exists (zombies of our own children excluded)."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # killpg(0) succeeds on zombies too; look for a live member.
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        parts = stat[stat.rindex(")") + 2 :].split()
+        state, pg = parts[0], int(parts[2])
+        if pg == pgid and state != "Z":
+            return True
+    return False
+
+
+class Launcher:
+    """Starts node processes for one test and stops them all at the end."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: list[NodeProcess] = []
+
+    def run(self, pkg: str, exe: str, *ros_args: str, args: tuple[str, ...] = (), name: str = "") -> NodeProcess:
+        """``ros2 run pkg exe [args] --ros-args [ros_args]`` in a new process group."""
+        cmd = ["ros2", "run", pkg, exe, *args]
+        if ros_args:
+            cmd += ["--ros-args", *ros_args]
+        label = name or f"{exe}-{len(self.procs)}"
+        log = self.log_dir / f"{label}.log"
+        fh = log.open("w")
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+        fh.close()
+        p = NodeProcess(label, cmd, log, proc)
+        self.procs.append(p)
+        return p
+
+    def stop_all(self) -> None:
+        for p in reversed(self.procs):
+            p.stop()
+
+    def report(self) -> str:
+        """Every process's command, exit status and output (for a failing test)."""
+        out = []
+        for p in self.procs:
+            rc = p.proc.poll()
+            out.append(f"===== {p.name}: {' '.join(p.cmd)} (exit {rc})\n{p.output()[-6000:]}")
+        return "\n".join(out)
+
+
+class TestNode:
+    """A test-side rclpy node that waits with bounded timeouts."""
+
+    def __init__(self, name: str = "pytest_probe") -> None:
+        if not rclpy.ok():
+            rclpy.init()
+        self.node: Node = rclpy.create_node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for a while (collecting, not waiting on a condition)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def subscribe(self, msg_type: Any, topic: str, qos: QoSProfile, keep: int = 100000) -> list:
+        """Subscribe; returns the (growing) list of received messages."""
+        box: list = []
+
+        def cb(m: Any) -> None:
+            box.append(m)
+            if len(box) > keep:
+                del box[0]
+
+        self.node.create_subscription(msg_type, topic, cb, qos)
+        return box
+
+    def wait_for_message(self, msg_type: Any, topic: str, qos: QoSProfile, timeout: float, where: Callable[[Any], bool] | None = None) -> Any:
+        box = self.subscribe(msg_type, topic, qos)
+        ok = where or (lambda m: True)
+        self.spin_until(lambda: any(ok(m) for m in box), timeout, f"a message on {topic}")
+        return next(m for m in box if ok(m))
+
+    def node_names(self) -> set[str]:
+        """Fully qualified names of every node in the graph."""
+        return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}
+
+    def wait_for_nodes(self, fq_names: set[str], timeout: float) -> None:
+        self.spin_until(lambda: fq_names <= self.node_names(), timeout, f"nodes {sorted(fq_names - self.node_names())}")
+
+    def endpoints(self, fq_name: str) -> tuple[dict[str, list[str]], dict[str, list[str]]]:
+        """(publishers, subscribers) of a node: {topic: [types]}."""
+        ns, _, name = fq_name.rpartition("/")
+        ns = ns or "/"
+        pubs = dict(self.node.get_publisher_names_and_types_by_node(name, ns))
+        subs = dict(self.node.get_subscriber_names_and_types_by_node(name, ns))
+        return pubs, subs
+
+    def services(self, fq_name: str) -> dict[str, list[str]]:
+        ns, _, name = fq_name.rpartition("/")
+        return dict(self.node.get_service_names_and_types_by_node(name, ns or "/"))
