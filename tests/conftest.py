@@ -23,10 +23,6 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "scenario: long full-stack scenario test (CI runs it; `pytest -m 'not scenario'` skips it)")
-
-
 @pytest.fixture(scope="session")
 def ros_log_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("ros_logs")
@@ -40,7 +36,9 @@ def ros_env(ros_log_dir: Path) -> None:
     try:
         import uav_team_msgs.msg  # noqa: F401
     except ImportError:
-        pytest.exit("uav_team_msgs is not importable: run scripts/test.sh, or `source scripts/env.sh` first", returncode=3)
+        pytest.exit(
+            "uav_team_msgs is not importable: run scripts/test.sh, or `source scripts/env.sh` first", returncode=3
+        )
     if not any((Path(p) / "ros2").exists() for p in os.environ.get("PATH", "").split(os.pathsep)):
         pytest.exit("no `ros2` on PATH: `source scripts/env.sh` first", returncode=3)
 

@@ -110,7 +110,9 @@ class Launcher:
         label = name or f"{exe}-{len(self.procs)}"
         log = self.log_dir / f"{label}.log"
         fh = log.open("w")
-        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(
+            cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+        )
         fh.close()
         p = NodeProcess(label, cmd, log, proc)
         self.procs.append(p)
@@ -168,7 +170,9 @@ class TestNode:
         self.node.create_subscription(msg_type, topic, cb, qos)
         return box
 
-    def wait_for_message(self, msg_type: Any, topic: str, qos: QoSProfile, timeout: float, where: Callable[[Any], bool] | None = None) -> Any:
+    def wait_for_message(
+        self, msg_type: Any, topic: str, qos: QoSProfile, timeout: float, where: Callable[[Any], bool] | None = None
+    ) -> Any:
         box = self.subscribe(msg_type, topic, qos)
         ok = where or (lambda m: True)
         self.spin_until(lambda: any(ok(m) for m in box), timeout, f"a message on {topic}")

@@ -17,8 +17,11 @@ SIM = ("-p", "use_sim_time:=true")
 # fully-qualified node -> (published topics, subscribed topics), with types
 VEHICLE_NODES = {
     "sensing_agent": (
-        {"state": "uav_team_msgs/msg/VehicleState", "sensing/bearings": "uav_team_msgs/msg/BearingArray",
-         "sensing/detections": "uav_team_msgs/msg/DetectionArray"},
+        {
+            "state": "uav_team_msgs/msg/VehicleState",
+            "sensing/bearings": "uav_team_msgs/msg/BearingArray",
+            "sensing/detections": "uav_team_msgs/msg/DetectionArray",
+        },
         {"sim/odom": "nav_msgs/msg/Odometry", "/sim/ground_truth": "uav_team_msgs/msg/TrackArray"},
     ),
     "vehicle_control_agent": (
@@ -27,13 +30,19 @@ VEHICLE_NODES = {
     ),
     "formation_control_agent": (
         {"formation/command": "uav_team_msgs/msg/GuidanceCommand"},
-        {"formation/spec": "uav_team_msgs/msg/FormationSpec", "sensing/bearings": "uav_team_msgs/msg/BearingArray",
-         "state": "uav_team_msgs/msg/VehicleState"},
+        {
+            "formation/spec": "uav_team_msgs/msg/FormationSpec",
+            "sensing/bearings": "uav_team_msgs/msg/BearingArray",
+            "state": "uav_team_msgs/msg/VehicleState",
+        },
     ),
     "obstacle_avoidance_agent": (
         {"guidance/command": "uav_team_msgs/msg/GuidanceCommand"},
-        {"formation/command": "uav_team_msgs/msg/GuidanceCommand", "state": "uav_team_msgs/msg/VehicleState",
-         "sensing/detections": "uav_team_msgs/msg/DetectionArray"},
+        {
+            "formation/command": "uav_team_msgs/msg/GuidanceCommand",
+            "state": "uav_team_msgs/msg/VehicleState",
+            "sensing/detections": "uav_team_msgs/msg/DetectionArray",
+        },
     ),
     "local_mission_planning_agent": (
         {"formation/spec": "uav_team_msgs/msg/FormationSpec", "mission/status": "uav_team_msgs/msg/TaskStatus"},
@@ -59,15 +68,33 @@ def _check_node(probe, fq: str, pubs: dict[str, str], subs: dict[str, str]) -> l
 
 
 def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
-    launcher.run("uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={DATA / 'pair.yaml'}", "-p", "real_time_factor:=1.0", name="sim")
+    launcher.run(
+        "uav_sim_bridge",
+        "sim_bridge",
+        "-p",
+        f"scenario_file:={DATA / 'pair.yaml'}",
+        "-p",
+        "real_time_factor:=1.0",
+        name="sim",
+    )
     for exe in VEHICLE_NODES:
         pkg = "uav_level1_vehicle" if exe in ("sensing_agent", "vehicle_control_agent") else "uav_level2_formation"
         launcher.run(pkg, exe, "-r", "__ns:=/uav1", *SIM, name=f"uav1-{exe}")
     launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", "uav2"), name="level1_stack")
     launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", "uav2"), name="level2_stack")
-    launcher.run("uav_level3_planning", "mission_planning_agent", *SIM, "-p", f"mission_file:={DATA / 'pair_mission.yaml'}", name="l3")
+    launcher.run(
+        "uav_level3_planning",
+        "mission_planning_agent",
+        *SIM,
+        "-p",
+        f"mission_file:={DATA / 'pair_mission.yaml'}",
+        name="l3",
+    )
 
-    expected = {f"/{v}/{n}" for v in ("uav1", "uav2") for n in VEHICLE_NODES} | {"/sim/sim_bridge", "/team/mission_planning_agent"}
+    expected = {f"/{v}/{n}" for v in ("uav1", "uav2") for n in VEHICLE_NODES} | {
+        "/sim/sim_bridge",
+        "/team/mission_planning_agent",
+    }
     probe.wait_for_nodes(expected, timeout=60.0)
 
     def graph_errors() -> list[str]:
@@ -88,8 +115,12 @@ def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
         return errs
 
     probe.spin_until(lambda: not graph_errors(), timeout=30.0, what="the contract's topics on every node")
-    assert "uav_team_msgs/srv/VehicleCommand" in probe.services("/uav1/vehicle_control_agent").get("/uav1/vehicle_control/command", [])
-    assert "uav_team_msgs/srv/ApprovePlan" in probe.services("/team/mission_planning_agent").get("/team/approve_plan", [])
+    assert "uav_team_msgs/srv/VehicleCommand" in probe.services("/uav1/vehicle_control_agent").get(
+        "/uav1/vehicle_control/command", []
+    )
+    assert "uav_team_msgs/srv/ApprovePlan" in probe.services("/team/mission_planning_agent").get(
+        "/team/approve_plan", []
+    )
 
 
 @pytest.mark.parametrize("vehicle", ["uav1", "uav2"])
@@ -98,16 +129,35 @@ def test_single_agents_and_stacks_fly_the_data_path(launcher, probe, vehicle):
     from uav_team_common import names
     from uav_team_msgs.msg import AutopilotSetpoint, BearingArray, GuidanceCommand, TaskStatus, VehicleState
 
-    launcher.run("uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={DATA / 'pair.yaml'}", "-p", "real_time_factor:=2.0", name="sim")
+    launcher.run(
+        "uav_sim_bridge",
+        "sim_bridge",
+        "-p",
+        f"scenario_file:={DATA / 'pair.yaml'}",
+        "-p",
+        "real_time_factor:=2.0",
+        name="sim",
+    )
     if vehicle == "uav1":  # single-agent executables for one vehicle, the stack for the other
-        for pkg, exe in (("uav_level1_vehicle", "sensing_agent"), ("uav_level1_vehicle", "vehicle_control_agent"),
-                         ("uav_level2_formation", "formation_control_agent"), ("uav_level2_formation", "obstacle_avoidance_agent"),
-                         ("uav_level2_formation", "local_mission_planning_agent")):
+        for pkg, exe in (
+            ("uav_level1_vehicle", "sensing_agent"),
+            ("uav_level1_vehicle", "vehicle_control_agent"),
+            ("uav_level2_formation", "formation_control_agent"),
+            ("uav_level2_formation", "obstacle_avoidance_agent"),
+            ("uav_level2_formation", "local_mission_planning_agent"),
+        ):
             launcher.run(pkg, exe, "-r", "__ns:=/uav1", *SIM, name=exe)
     else:
         launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", "uav2"), name="level1_stack")
         launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", "uav2"), name="level2_stack")
-    launcher.run("uav_level3_planning", "mission_planning_agent", *SIM, "-p", f"mission_file:={DATA / 'pair_mission.yaml'}", name="l3")
+    launcher.run(
+        "uav_level3_planning",
+        "mission_planning_agent",
+        *SIM,
+        "-p",
+        f"mission_file:={DATA / 'pair_mission.yaml'}",
+        name="l3",
+    )
 
     t = lambda rel: names.vehicle_topic(vehicle, rel)  # noqa: E731
     state = probe.wait_for_message(VehicleState, t(names.STATE), names.SENSOR_QOS, timeout=60.0)
@@ -117,8 +167,13 @@ def test_single_agents_and_stacks_fly_the_data_path(launcher, probe, vehicle):
     other = "uav2" if vehicle == "uav1" else "uav1"
     assert (1, "t1") in kinds and (0, other) in kinds, kinds
     assert all(0.0 <= b.bearing < 6.2832 for b in bearings.bearings)
-    status = probe.wait_for_message(TaskStatus, t(names.MISSION_STATUS), names.COMMAND_QOS, timeout=30.0,
-                                    where=lambda m: m.current_order == "follow_guidance")
+    status = probe.wait_for_message(
+        TaskStatus,
+        t(names.MISSION_STATUS),
+        names.COMMAND_QOS,
+        timeout=30.0,
+        where=lambda m: m.current_order == "follow_guidance",
+    )
     assert status.task_id == "orbit_t1" and status.state == TaskStatus.STATE_ACTIVE
     fc = probe.wait_for_message(GuidanceCommand, t(names.FORMATION_COMMAND), names.COMMAND_QOS, timeout=30.0)
     assert fc.law == "bearing_circular" and fc.mode == GuidanceCommand.MODE_HEADING_RATE
@@ -129,7 +184,9 @@ def test_single_agents_and_stacks_fly_the_data_path(launcher, probe, vehicle):
 
     def matched() -> bool:
         rates = {round(g.heading_rate, 9) for g in guidance if g.law == "bearing_circular"}
-        return any(s.mode == AutopilotSetpoint.MODE_HEADING_ALT_SPEED and round(s.yaw_rate, 9) in rates for s in setpoints)
+        return any(
+            s.mode == AutopilotSetpoint.MODE_HEADING_ALT_SPEED and round(s.yaw_rate, 9) in rates for s in setpoints
+        )
 
     probe.spin_until(matched, timeout=30.0, what="a setpoint flying the guidance command")
     sp = setpoints[-1]

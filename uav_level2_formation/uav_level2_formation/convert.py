@@ -20,10 +20,12 @@ _MODES = {
 def gains_of(spec: FormationSpec) -> dict[str, float]:
     """The spec's gains as a mapping; raises ValueError on malformed gains."""
     if len(spec.gain_names) != len(spec.gain_values):
-        raise ValueError(f"gain_names ({len(spec.gain_names)}) and gain_values ({len(spec.gain_values)}) differ in length")
+        raise ValueError(
+            f"gain_names ({len(spec.gain_names)}) and gain_values ({len(spec.gain_values)}) differ in length"
+        )
     if len(set(spec.gain_names)) != len(spec.gain_names):
         raise ValueError(f"duplicate gain names in {list(spec.gain_names)}")
-    out = {str(n): float(v) for n, v in zip(spec.gain_names, spec.gain_values)}
+    out = {str(n): float(v) for n, v in zip(spec.gain_names, spec.gain_values, strict=True)}
     bad = [n for n, v in out.items() if not math.isfinite(v)]
     if bad:
         raise ValueError(f"non-finite gains: {bad}")

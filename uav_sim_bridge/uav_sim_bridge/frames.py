@@ -18,6 +18,7 @@ Geodesy uses :mod:`pymap3d` (WGS-84 ellipsoid, ellipsoidal heights); the
 axis swaps are plain numpy.  Every function is pure and accepts scalars or
 array-likes whose last axis has length 3 where a vector is expected.
 """
+
 from __future__ import annotations
 
 import math

@@ -12,6 +12,7 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 
 @dataclass(frozen=True)
@@ -69,8 +70,15 @@ def declare(node: Node, params: list[Param] | tuple[Param, ...]) -> dict[str, An
     """
     out: dict[str, Any] = {}
     for p in params:
-        d = _descriptor(p)
-        d.dynamic_typing = True  # so an integer given for a float is ours to convert, not a crash
-        value = node.declare_parameter(p.name, p.default, d).value
-        out[p.name] = _checked(p, value)
+        full = _descriptor(p)
+        # Declare loosely first so a wrong type or range is ours to explain (rclpy would
+        # raise its own exception), then install the full descriptor for introspection.
+        loose = ParameterDescriptor(description=full.description, read_only=p.read_only, dynamic_typing=True)
+        raw = node.declare_parameter(p.name, p.default, loose).value
+        value = _checked(p, raw)
+        if value is not raw:
+            node.set_parameters([Parameter(p.name, value=value)])
+        full.type = Parameter.Type.from_parameter_value(value).value
+        node.set_descriptor(p.name, full)
+        out[p.name] = value
     return out

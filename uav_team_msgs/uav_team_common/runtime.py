@@ -97,7 +97,9 @@ def run_stack(prog: str, classes: Sequence[NodeFactory], args: Sequence[str] | N
     """Main of a ``*_stack`` executable: every class, once per vehicle namespace."""
     argv = list(sys.argv if args is None else args)
     user_args = rclpy.utilities.remove_ros_args(argv)[1:]
-    parser = argparse.ArgumentParser(prog=prog, description=f"Host {', '.join(c.__name__ for c in classes)} for several vehicles.")
+    parser = argparse.ArgumentParser(
+        prog=prog, description=f"Host {', '.join(c.__name__ for c in classes)} for several vehicles."
+    )
     parser.add_argument("--vehicles", required=True, help="comma-separated vehicle ids, e.g. uav1,uav2,uav3")
     opts = parser.parse_args(user_args)
     vehicles = [v.strip().strip("/") for v in opts.vehicles.split(",") if v.strip()]

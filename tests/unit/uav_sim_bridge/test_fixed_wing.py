@@ -4,6 +4,7 @@ Model: Beard & McLain, "Small Unmanned Aircraft", 2012, App. E, Table E.1
 (Zagi flying wing).  Autopilot: seed paper "Fail-safe bearing-only circular
 formation", Fig. 4 (decoupled heading / altitude / speed loops at 50 Hz).
 """
+
 from __future__ import annotations
 
 import math
@@ -11,6 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+
+from uav_sim_bridge import frames
 from uav_sim_bridge.models.fixed_wing_autopilot import (
     AutopilotGains,
     AutopilotLimits,
@@ -26,8 +29,6 @@ from uav_sim_bridge.models.types import (
     HeadingAltSpeedCommand,
     SurfaceCommand,
 )
-
-from uav_sim_bridge import frames
 
 V0 = 15.0
 Z0 = 100.0
@@ -71,8 +72,8 @@ def test_model_loads_and_trims_for_level_flight_at_15_m_s() -> None:
     trim = ac.trim_point
     assert trim is not None
     assert trim.residual < 1e-5
-    assert 0.05 < trim.alpha < 0.2          # ~7 deg
-    assert -1.0 < trim.elevator < -0.5      # nose-up virtual elevator
+    assert 0.05 < trim.alpha < 0.2  # ~7 deg
+    assert -1.0 < trim.elevator < -0.5  # nose-up virtual elevator
     assert 0.3 < trim.throttle < 0.8
     s = ac.state()
     assert s.airspeed == pytest.approx(V0, abs=1e-3)
@@ -88,8 +89,7 @@ def test_initial_enu_pose_and_ground_velocity_are_reported_in_enu() -> None:
     s = ac.state()
     np.testing.assert_allclose(s.position, [120.0, -40.0, 80.0], atol=1e-3)
     assert s.rpy[2] == pytest.approx(1.0, abs=1e-9)
-    np.testing.assert_allclose(s.velocity[:2], V0 * np.array([math.cos(1.0), math.sin(1.0)]),
-                               atol=1e-6)
+    np.testing.assert_allclose(s.velocity[:2], V0 * np.array([math.cos(1.0), math.sin(1.0)]), atol=1e-6)
     # Flying open loop for 2 s: ENU displacement from pymap3d matches the
     # integrated ENU velocity (checks the geodetic <-> ENU plumbing).
     p0, v_sum, n = s.position.copy(), np.zeros(3), round(2.0 / ac.dt)
@@ -103,7 +103,7 @@ def test_initial_enu_pose_and_ground_velocity_are_reported_in_enu() -> None:
 def test_set_wind_enu_is_applied_as_ned_and_airspeed_stays_true_airspeed() -> None:
     ac = JSBSimAircraft(z=Z0, yaw=0.0, airspeed=V0, wind_enu=[4.0, 0.0, 0.0])
     s = ac.state()
-    assert s.airspeed == pytest.approx(V0, abs=1e-3)       # airspeed kept
+    assert s.airspeed == pytest.approx(V0, abs=1e-3)  # airspeed kept
     assert s.velocity[0] == pytest.approx(V0 + 4.0, abs=1e-3)  # tailwind east
     np.testing.assert_allclose(ac.wind(), [4.0, 0.0, 0.0], atol=1e-9)
     ac.set_wind([0.0, -3.0, 0.5])
@@ -159,15 +159,14 @@ def test_constant_yaw_rate_command_flies_circle_of_radius_v_over_omega_within_5_
     v = _vehicle()
 
     def cmd(t: float) -> HeadingAltSpeedCommand:
-        return HeadingAltSpeedCommand(yaw=YAW0 + omega * t, yaw_rate=omega,
-                                      altitude=Z0, airspeed=V0)
+        return HeadingAltSpeedCommand(yaw=YAW0 + omega * t, yaw_rate=omega, altitude=Z0, airspeed=V0)
 
     states = _fly(v, 65.0, cmd)
     pts = np.array([s.position[:2] for s in states if s.t >= 20.0])  # > 1 revolution
     # Algebraic least-squares circle fit.
     a = np.c_[2.0 * pts, np.ones(len(pts))]
-    cx, cy, c = np.linalg.lstsq(a, (pts ** 2).sum(axis=1), rcond=None)[0]
-    radius = math.sqrt(c + cx ** 2 + cy ** 2)
+    cx, cy, c = np.linalg.lstsq(a, (pts**2).sum(axis=1), rcond=None)[0]
+    radius = math.sqrt(c + cx**2 + cy**2)
     assert radius == pytest.approx(V0 / omega, rel=0.05)
     ring = np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)
     assert ring.max() - ring.min() < 0.05 * V0 / omega
@@ -198,8 +197,7 @@ def test_autopilot_runs_at_50_hz_on_120_hz_physics_with_one_step_jitter() -> Non
             self.times: list[float] = []
             self.dts: list[float] = []
 
-        def update(self, state: AircraftState, cmd: HeadingAltSpeedCommand,
-                   dt: float) -> SurfaceCommand:
+        def update(self, state: AircraftState, cmd: HeadingAltSpeedCommand, dt: float) -> SurfaceCommand:
             self.times.append(state.t)
             self.dts.append(dt)
             return super().update(state, cmd, dt)
@@ -221,20 +219,26 @@ def test_autopilot_runs_at_50_hz_on_120_hz_physics_with_one_step_jitter() -> Non
 # ---------------------------------------------------------------------------
 # Autopilot (pure, no JSBSim)
 # ---------------------------------------------------------------------------
-def _state(yaw: float = 0.0, z: float = 100.0, airspeed: float = 15.0,
-           roll: float = 0.0, theta: float = 0.1) -> AircraftState:
+def _state(
+    yaw: float = 0.0, z: float = 100.0, airspeed: float = 15.0, roll: float = 0.0, theta: float = 0.1
+) -> AircraftState:
     return AircraftState(
-        t=0.0, position=[0.0, 0.0, z],
+        t=0.0,
+        position=[0.0, 0.0, z],
         velocity=[airspeed * math.cos(yaw), airspeed * math.sin(yaw), 0.0],
-        rpy=[roll, -theta, yaw], body_rates=[0.0, 0.0, 0.0], airspeed=airspeed,
-        lat=0.0, lon=0.0, alt_msl=z)
+        rpy=[roll, -theta, yaw],
+        body_rates=[0.0, 0.0, 0.0],
+        airspeed=airspeed,
+        lat=0.0,
+        lon=0.0,
+        alt_msl=z,
+    )
 
 
 def test_autopilot_outputs_respect_limits_and_integrators_do_not_wind_up() -> None:
     lim = AutopilotLimits()
     ap = FixedWingAutopilot(lim, AutopilotGains())
-    far = HeadingAltSpeedCommand(yaw=math.pi - 0.1, yaw_rate=0.0, altitude=500.0,
-                                 airspeed=30.0)
+    far = HeadingAltSpeedCommand(yaw=math.pi - 0.1, yaw_rate=0.0, altitude=500.0, airspeed=30.0)
     for _ in range(3000):  # 60 s of saturated errors
         out = ap.update(_state(), far, 0.02)
         assert -1.0 <= out.aileron <= 1.0 and -1.0 <= out.elevator <= 1.0
@@ -279,8 +283,7 @@ def test_geodetic_enu_round_trip() -> None:
     origin = DEFAULT_ORIGIN
     for enu in ([0.0, 0.0, 0.0], [1234.5, -987.6, 150.0], [-20000.0, 15000.0, -300.0]):
         lat, lon, alt = frames.enu_to_geodetic(*enu, origin)
-        np.testing.assert_allclose(frames.geodetic_to_enu(lat, lon, alt, origin), enu,
-                                   atol=1e-6)
+        np.testing.assert_allclose(frames.geodetic_to_enu(lat, lon, alt, origin), enu, atol=1e-6)
     lat, lon, alt = frames.enu_to_geodetic(0.0, 1000.0, 0.0, origin)
     assert lat > origin[0] and lon == pytest.approx(origin[1], abs=1e-9)  # y is north
 
@@ -303,10 +306,8 @@ def test_euler_ned_frd_to_enu_flu_matches_the_rotation_matrices() -> None:
         swap_b = np.diag([1.0, -1.0, -1.0])
         r_enu_flu = swap_w @ r_ned_frd @ swap_b
         rpy = frames.euler_ned_frd_to_enu_flu(phi, theta, psi)
-        np.testing.assert_allclose(frames.rotation_matrix_from_euler(*rpy), r_enu_flu,
-                                   atol=1e-12)
-        np.testing.assert_allclose(frames.euler_from_rotation_matrix(r_enu_flu), rpy,
-                                   atol=1e-9)
+        np.testing.assert_allclose(frames.rotation_matrix_from_euler(*rpy), r_enu_flu, atol=1e-12)
+        np.testing.assert_allclose(frames.euler_from_rotation_matrix(r_enu_flu), rpy, atol=1e-9)
         back = frames.euler_enu_flu_to_ned_frd(*rpy)
         np.testing.assert_allclose(back[:2], [phi, theta], atol=1e-12)
         assert frames.wrap_pi(back[2] - psi) == pytest.approx(0.0, abs=1e-12)
@@ -318,14 +319,21 @@ def test_quaternion_helpers_round_trip_and_agree_with_rotation_matrix() -> None:
         rpy = np.array([rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
         q = frames.quaternion_from_euler(*rpy)
         assert np.linalg.norm(q) == pytest.approx(1.0)
-        np.testing.assert_allclose(frames.rotation_matrix_from_euler(*frames.euler_from_quaternion(q)),
-                                   frames.rotation_matrix_from_euler(*rpy), atol=1e-9)
+        np.testing.assert_allclose(
+            frames.rotation_matrix_from_euler(*frames.euler_from_quaternion(q)),
+            frames.rotation_matrix_from_euler(*rpy),
+            atol=1e-9,
+        )
         v = rng.normal(size=3)
-        np.testing.assert_allclose(frames.quaternion_rotate(q, v),
-                                   frames.rotation_matrix_from_euler(*rpy) @ v, atol=1e-12)
+        np.testing.assert_allclose(
+            frames.quaternion_rotate(q, v), frames.rotation_matrix_from_euler(*rpy) @ v, atol=1e-12
+        )
         q2 = frames.quaternion_from_euler(0.1, -0.2, 0.3)
         np.testing.assert_allclose(
             frames.quaternion_rotate(frames.quaternion_multiply(q, q2), v),
-            frames.quaternion_rotate(q, frames.quaternion_rotate(q2, v)), atol=1e-12)
-    np.testing.assert_allclose(frames.quaternion_from_euler(0.0, 0.0, 0.5 * math.pi),
-                               [0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)])
+            frames.quaternion_rotate(q, frames.quaternion_rotate(q2, v)),
+            atol=1e-12,
+        )
+    np.testing.assert_allclose(
+        frames.quaternion_from_euler(0.0, 0.0, 0.5 * math.pi), [0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)]
+    )

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -33,7 +33,7 @@ def wrap_pi(a: float) -> float:
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
-class Order(str, Enum):
+class Order(StrEnum):
     HOLD = "hold"
     FOLLOW_GUIDANCE = "follow_guidance"
     ORBIT = "orbit"
@@ -199,4 +199,3 @@ class VehicleController:
             return Setpoint(self._psi_ref, omega, alt, airspeed, "guidance")
         self._psi_ref = None
         return self._fly_orbit(s, self._hold_orbit(s), "hold")
-

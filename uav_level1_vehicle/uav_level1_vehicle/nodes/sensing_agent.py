@@ -16,7 +16,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from uav_level1_vehicle import names
-from uav_level1_vehicle.convert import raw_from_odom, s_to_stamp, state_msg, stamp_to_s
+from uav_level1_vehicle.convert import raw_from_odom, s_to_stamp, stamp_to_s, state_msg
 from uav_level1_vehicle.core.bearings import bearings_to
 from uav_level1_vehicle.core.estimate import NoiseModel, estimate, is_finite_raw, yaw_of
 from uav_team_common.params import Param, declare
@@ -72,7 +72,9 @@ class SensingAgent(Node):
         raw = raw_from_odom(msg)
         if not is_finite_raw(raw):
             self.rejected += 1
-            self.get_logger().warn(f"rejected non-finite odometry sample ({self.rejected} so far)", throttle_duration_sec=5.0)
+            self.get_logger().warn(
+                f"rejected non-finite odometry sample ({self.rejected} so far)", throttle_duration_sec=5.0
+            )
             return
         self.truth = raw
         est = estimate(raw, self.noise, self.rng)
@@ -113,9 +115,11 @@ class SensingAgent(Node):
             if not ids:
                 continue
             b = bearings_to(me.position, yaw, pos, self.bearing_sigma, self.rng, self.fov, self.max_range)
-            for i, ang in zip(ids, b):
+            for i, ang in zip(ids, b, strict=True):
                 if math.isfinite(ang):
-                    out.bearings.append(Bearing(source_type=src, source_id=i, bearing=float(ang), elevation=float("nan")))
+                    out.bearings.append(
+                        Bearing(source_type=src, source_id=i, bearing=float(ang), elevation=float("nan"))
+                    )
         self.pub_bearings.publish(out)
 
     def _publish_detections(self, msg: TrackArray) -> None:
@@ -149,4 +153,3 @@ class SensingAgent(Node):
 
 def main(args=None) -> int:
     return run_agent(SensingAgent, args)
-

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import time
 
-
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -22,8 +21,8 @@ from uav_level1_vehicle.core.vehicle_control import (
     ControllerConfig,
     Envelope,
     Guidance,
-    Order,
     OrbitOrder,
+    Order,
     VehicleController,
     VehicleSnapshot,
 )
@@ -43,9 +42,13 @@ PARAMS = (
     Param("max_altitude", 400.0, "Envelope/geofence: maximum altitude (ENU z)", "m", -1000.0, 10000.0),
     Param("hold_radius", 0.0, "Loiter radius when holding; 0 = 1.5 x minimum turn radius", "m", 0.0, 10000.0),
     Param(
-        "resend_period", 0.5,
+        "resend_period",
+        0.5,
         "Wall time without a published setpoint after which one is sent anyway "
-        "(covers a lockstep simulator waiting on a tick whose message was lost)", "s", 0.05, 60.0,
+        "(covers a lockstep simulator waiting on a tick whose message was lost)",
+        "s",
+        0.05,
+        60.0,
     ),
 )
 
@@ -60,7 +63,9 @@ class VehicleControlAgent(Node):
         if p["initial_order"] not in (Order.HOLD.value, Order.FOLLOW_GUIDANCE.value):
             raise ValueError(f"initial_order must be 'hold' or 'follow_guidance', got {p['initial_order']!r}")
         env = Envelope(p["min_airspeed"], p["max_airspeed"], p["max_bank_deg"], p["min_altitude"], p["max_altitude"])
-        self.ctrl = VehicleController(ControllerConfig(envelope=env, guidance_timeout=p["guidance_timeout"], hold_radius=p["hold_radius"]))
+        self.ctrl = VehicleController(
+            ControllerConfig(envelope=env, guidance_timeout=p["guidance_timeout"], hold_radius=p["hold_radius"])
+        )
         if p["initial_order"] == Order.FOLLOW_GUIDANCE.value:
             self.ctrl.command_follow_guidance()
         self.snapshot: VehicleSnapshot | None = None
@@ -92,12 +97,16 @@ class VehicleControlAgent(Node):
 
     def _on_guidance(self, msg: GuidanceCommand) -> None:
         if msg.mode != GuidanceCommand.MODE_HEADING_RATE:
-            self.get_logger().warn(f"guidance mode {msg.mode} not flown by this fixed-wing controller; ignored", throttle_duration_sec=5.0)
+            self.get_logger().warn(
+                f"guidance mode {msg.mode} not flown by this fixed-wing controller; ignored", throttle_duration_sec=5.0
+            )
             return
         vals = (msg.heading_rate, msg.altitude, msg.airspeed)
         if not all(math.isfinite(v) for v in vals):
             self.rejected += 1
-            self.get_logger().warn(f"rejected guidance with non-finite fields {vals} from law '{msg.law}'", throttle_duration_sec=5.0)
+            self.get_logger().warn(
+                f"rejected guidance with non-finite fields {vals} from law '{msg.law}'", throttle_duration_sec=5.0
+            )
             return
         self.guidance = Guidance(stamp_to_s(msg.header.stamp), msg.heading_rate, msg.altitude, msg.airspeed)
 
@@ -118,7 +127,10 @@ class VehicleControlAgent(Node):
                 self.ctrl.command_orbit(o)
                 res.accepted, res.message = True, f"orbiting ({o.center[0]:.0f}, {o.center[1]:.0f}) at {o.radius:g} m"
         else:
-            res.accepted, res.message = False, f"order {order!r} is not supported by this vehicle control yet (supported: follow_guidance, hold, orbit)"
+            res.accepted, res.message = (
+                False,
+                f"order {order!r} is not supported by this vehicle control yet (supported: follow_guidance, hold, orbit)",
+            )
         log = self.get_logger().info if res.accepted else self.get_logger().warn
         log(f"order {order!r}: {res.message}")
         return res
@@ -156,6 +168,3 @@ class VehicleControlAgent(Node):
 
 def main(args=None) -> int:
     return run_agent(VehicleControlAgent, args)
-
-
-

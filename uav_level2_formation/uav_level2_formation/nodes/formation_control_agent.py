@@ -79,10 +79,16 @@ class FormationControlAgent(Node):
         spec, b, s = self.spec, self.bearings, self.state
         assert spec is not None and b is not None and s is not None
         members = set(spec.members) - {self.vehicle_id}
-        others = [x for x in b.bearings if x.source_type == Bearing.SOURCE_VEHICLE and (not members or x.source_id in members)]
+        others = [
+            x for x in b.bearings if x.source_type == Bearing.SOURCE_VEHICLE and (not members or x.source_id in members)
+        ]
         target = None
         if spec.has_center:
-            hits = [x.bearing for x in b.bearings if x.source_type == Bearing.SOURCE_TARGET and x.source_id == spec.target_id]
+            hits = [
+                x.bearing
+                for x in b.bearings
+                if x.source_type == Bearing.SOURCE_TARGET and x.source_id == spec.target_id
+            ]
             if not hits:
                 return None
             target = hits[0]
@@ -105,7 +111,11 @@ class FormationControlAgent(Node):
         inp = self._law_input() if age <= self.bearing_timeout else None
         if inp is None:
             if not self._stale_logged:
-                why = f"bearings {age:.1f} s old" if age > self.bearing_timeout else f"target '{self.spec.target_id}' not in view"
+                why = (
+                    f"bearings {age:.1f} s old"
+                    if age > self.bearing_timeout
+                    else f"target '{self.spec.target_id}' not in view"
+                )
                 self.get_logger().warn(f"no formation command: {why}")
                 self._stale_logged = True
             return

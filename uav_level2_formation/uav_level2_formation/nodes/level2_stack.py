@@ -1,6 +1,6 @@
 """level2_stack: the level-2 agents of several vehicles in one process.
 
-    ros2 run uav_level2_formation level2_stack --vehicles uav1,uav2 --ros-args -p use_sim_time:=true
+ros2 run uav_level2_formation level2_stack --vehicles uav1,uav2 --ros-args -p use_sim_time:=true
 """
 
 from uav_level2_formation.nodes.formation_control_agent import FormationControlAgent

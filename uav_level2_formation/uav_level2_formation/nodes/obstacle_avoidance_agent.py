@@ -25,7 +25,9 @@ G = 9.80665
 
 PARAMS = (
     Param("safety_radius", 40.0, "Keep other vehicles outside this distance", "m", 0.1, 10000.0),
-    Param("lookahead", 8.0, "Horizon for predicted closest approach; 0 = react only inside the radius", "s", 0.0, 120.0),
+    Param(
+        "lookahead", 8.0, "Horizon for predicted closest approach; 0 = react only inside the radius", "s", 0.0, 120.0
+    ),
     Param("max_bank_deg", 30.0, "Bank limit that sets the avoidance turn rate", "deg", 1.0, 80.0),
     Param("detection_timeout", 1.0, "Detections older than this are ignored", "s", 0.01, 60.0),
 )
@@ -77,7 +79,10 @@ class ObstacleAvoidanceAgent(Node):
     def _on_command(self, cmd: GuidanceCommand) -> None:
         out = cmd
         if cmd.mode != GuidanceCommand.MODE_HEADING_RATE:
-            self.get_logger().warn(f"mode {cmd.mode} is not filtered by the heading-rate separation filter; forwarded", throttle_duration_sec=10.0)
+            self.get_logger().warn(
+                f"mode {cmd.mode} is not filtered by the heading-rate separation filter; forwarded",
+                throttle_duration_sec=10.0,
+            )
         elif self.state is not None and math.isfinite(cmd.heading_rate):
             s = self.state
             now = self.get_clock().now().nanoseconds * 1e-9
@@ -85,8 +90,15 @@ class ObstacleAvoidanceAgent(Node):
             speed = s.airspeed if math.isfinite(s.airspeed) else s.groundspeed
             omega_max = G * self.tan_bank / max(speed, 1.0)
             omega, why = filter_heading_rate(
-                state_position(s), state_velocity(s), s.yaw, cmd.heading_rate, pos, vel,
-                self.safety_radius, omega_max, lookahead=self.lookahead,
+                state_position(s),
+                state_velocity(s),
+                s.yaw,
+                cmd.heading_rate,
+                pos,
+                vel,
+                self.safety_radius,
+                omega_max,
+                lookahead=self.lookahead,
             )
             if why is not None:
                 self.interventions += 1

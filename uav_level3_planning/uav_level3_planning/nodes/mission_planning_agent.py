@@ -72,11 +72,15 @@ class MissionPlanningAgent(Node):
     def _propose(self) -> TeamPlan:
         m = self.mission
         self.revision += 1
-        plan = TeamPlan(plan_id=m.id, revision=self.revision, mission_id=m.id, state=TeamPlan.STATE_PROPOSED, reason="initial")
+        plan = TeamPlan(
+            plan_id=m.id, revision=self.revision, mission_id=m.id, state=TeamPlan.STATE_PROPOSED, reason="initial"
+        )
         plan.header.stamp = self.get_clock().now().to_msg()
         for task in m.tasks[:1]:
             for vt in plan_formation_task(m, task, m.vehicles):
-                a = TaskAssignment(plan_id=plan.plan_id, plan_revision=plan.revision, vehicle_id=vt.vehicle_id, tasks=[task_msg(vt)])
+                a = TaskAssignment(
+                    plan_id=plan.plan_id, plan_revision=plan.revision, vehicle_id=vt.vehicle_id, tasks=[task_msg(vt)]
+                )
                 a.header.stamp = plan.header.stamp
                 plan.assignments.append(a)
         self.pub_plan.publish(plan)
@@ -92,7 +96,9 @@ class MissionPlanningAgent(Node):
         self.pub_plan.publish(self.plan)
         for a in self.plan.assignments:
             self.pub_task[a.vehicle_id].publish(a)
-        self.get_logger().info(f"plan {self.plan.plan_id} r{self.plan.revision} {why}: tasks sent to {len(self.plan.assignments)} vehicles")
+        self.get_logger().info(
+            f"plan {self.plan.plan_id} r{self.plan.revision} {why}: tasks sent to {len(self.plan.assignments)} vehicles"
+        )
 
     def _on_approve(self, req: ApprovePlan.Request, res: ApprovePlan.Response) -> ApprovePlan.Response:
         if req.plan_id != self.plan.plan_id or req.revision != self.plan.revision:
@@ -100,7 +106,9 @@ class MissionPlanningAgent(Node):
             res.message = f"no such proposal: current is {self.plan.plan_id} r{self.plan.revision}"
         elif self.plan.state != TeamPlan.STATE_PROPOSED:
             res.success = False
-            res.message = f"plan {self.plan.plan_id} r{self.plan.revision} is not awaiting approval (state {self.plan.state})"
+            res.message = (
+                f"plan {self.plan.plan_id} r{self.plan.revision} is not awaiting approval (state {self.plan.state})"
+            )
         elif req.approve:
             self._approve(f"approved by the commander ({req.comment or 'no comment'})")
             res.success, res.message = True, "approved; tasks sent"

@@ -26,6 +26,7 @@ clamped.  The rudder output is always 0 (the Zagi has none).
 Angles inside the laws use the aerospace NED/FRD sense (heading clockwise from
 north, theta nose-up, q nose-up); the interface is REP 103 ENU/FLU.
 """
+
 from __future__ import annotations
 
 import math
@@ -135,8 +136,13 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 def _integrate(
-    integ: float, increment: float, unsat: float, lo: float, hi: float,
-    i_lo: float, i_hi: float,
+    integ: float,
+    increment: float,
+    unsat: float,
+    lo: float,
+    hi: float,
+    i_lo: float,
+    i_hi: float,
 ) -> float:
     """Conditional integration: skip the increment when the loop output
     ``unsat`` is beyond ``[lo, hi]`` and the increment pushes it further out;
@@ -216,9 +222,7 @@ class FixedWingAutopilot:
         self._last_bank_cmd = 0.0
         self._last_pitch_cmd = pitch_trim
 
-    def update(
-        self, state: AircraftState, cmd: HeadingAltSpeedCommand, dt: float
-    ) -> SurfaceCommand:
+    def update(self, state: AircraftState, cmd: HeadingAltSpeedCommand, dt: float) -> SurfaceCommand:
         """One autopilot step.
 
         Args:
@@ -234,8 +238,7 @@ class FixedWingAutopilot:
         """
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        if not all(math.isfinite(float(x)) for x in
-                   (cmd.yaw, cmd.yaw_rate, cmd.altitude, cmd.airspeed)):
+        if not all(math.isfinite(float(x)) for x in (cmd.yaw, cmd.yaw_rate, cmd.altitude, cmd.airspeed)):
             raise ValueError(f"non-finite command {cmd}")
         g, lim = self._gains, self._limits
         va = max(float(state.airspeed), lim.min_airspeed)
@@ -251,49 +254,79 @@ class FixedWingAutopilot:
         phi_ff = math.atan(va * psi_dot_ff / _G0)
         bank_unsat = phi_ff + g.heading_kp * e_heading + self._i_heading
         bank_cmd = _clip(bank_unsat, -lim.max_bank, lim.max_bank)
-        self._i_heading = _integrate(self._i_heading, g.heading_ki * e_heading * dt,
-                                     bank_unsat, -lim.max_bank, lim.max_bank,
-                                     -g.heading_i_limit, g.heading_i_limit)
+        self._i_heading = _integrate(
+            self._i_heading,
+            g.heading_ki * e_heading * dt,
+            bank_unsat,
+            -lim.max_bank,
+            lim.max_bank,
+            -g.heading_i_limit,
+            g.heading_i_limit,
+        )
 
         # ---- bank -> aileron ---------------------------------------------
         e_bank = bank_cmd - phi
         ail_unsat = g.roll_kp * e_bank - g.roll_kd * p + self._i_roll
         aileron = _clip(ail_unsat, -lim.aileron_limit, lim.aileron_limit)
         if g.roll_ki > 0.0:
-            self._i_roll = _integrate(self._i_roll, g.roll_ki * e_bank * dt, ail_unsat,
-                                      -lim.aileron_limit, lim.aileron_limit,
-                                      -lim.aileron_limit, lim.aileron_limit)
+            self._i_roll = _integrate(
+                self._i_roll,
+                g.roll_ki * e_bank * dt,
+                ail_unsat,
+                -lim.aileron_limit,
+                lim.aileron_limit,
+                -lim.aileron_limit,
+                lim.aileron_limit,
+            )
 
         # ---- altitude -> climb rate -> pitch -------------------------------
-        h_dot_cmd = _clip(g.altitude_kp * (float(cmd.altitude) - float(state.position[2])),
-                          -lim.max_sink_rate, lim.max_climb_rate)
+        h_dot_cmd = _clip(
+            g.altitude_kp * (float(cmd.altitude) - float(state.position[2])), -lim.max_sink_rate, lim.max_climb_rate
+        )
         e_climb = h_dot_cmd - float(state.velocity[2])
         gamma_ff = math.asin(_clip(h_dot_cmd / va, -1.0, 1.0))
         pitch_unsat = self._i_climb + gamma_ff + g.climb_kp * e_climb
         pitch_cmd = _clip(pitch_unsat, lim.min_pitch, lim.max_pitch)
-        self._i_climb = _integrate(self._i_climb, g.climb_ki * e_climb * dt, pitch_unsat,
-                                   lim.min_pitch, lim.max_pitch,
-                                   -g.climb_i_limit, g.climb_i_limit)
+        self._i_climb = _integrate(
+            self._i_climb,
+            g.climb_ki * e_climb * dt,
+            pitch_unsat,
+            lim.min_pitch,
+            lim.max_pitch,
+            -g.climb_i_limit,
+            g.climb_i_limit,
+        )
 
         # ---- pitch -> elevator (elevator > 0 is nose DOWN) ------------------
         theta_dot = q * math.cos(phi) - r * math.sin(phi)
         e_pitch = pitch_cmd - theta
         elev_unsat = self._i_pitch - g.pitch_kp * e_pitch + g.pitch_kd * theta_dot
         elevator = _clip(elev_unsat, -lim.elevator_limit, lim.elevator_limit)
-        self._i_pitch = _integrate(self._i_pitch, -g.pitch_ki * e_pitch * dt, elev_unsat,
-                                   -lim.elevator_limit, lim.elevator_limit,
-                                   -lim.elevator_limit, lim.elevator_limit)
+        self._i_pitch = _integrate(
+            self._i_pitch,
+            -g.pitch_ki * e_pitch * dt,
+            elev_unsat,
+            -lim.elevator_limit,
+            lim.elevator_limit,
+            -lim.elevator_limit,
+            lim.elevator_limit,
+        )
 
         # ---- airspeed -> throttle -----------------------------------------
         va_cmd = _clip(float(cmd.airspeed), lim.min_airspeed_cmd, lim.max_airspeed_cmd)
         e_speed = va_cmd - float(state.airspeed)
         thr_unsat = self._i_speed + g.speed_kp * e_speed + g.throttle_climb_ff * h_dot_cmd
         throttle = _clip(thr_unsat, lim.throttle_min, lim.throttle_max)
-        self._i_speed = _integrate(self._i_speed, g.speed_ki * e_speed * dt, thr_unsat,
-                                   lim.throttle_min, lim.throttle_max,
-                                   lim.throttle_min, lim.throttle_max)
+        self._i_speed = _integrate(
+            self._i_speed,
+            g.speed_ki * e_speed * dt,
+            thr_unsat,
+            lim.throttle_min,
+            lim.throttle_max,
+            lim.throttle_min,
+            lim.throttle_max,
+        )
 
         self._last_bank_cmd = bank_cmd
         self._last_pitch_cmd = pitch_cmd
-        return SurfaceCommand(aileron=aileron, elevator=elevator, rudder=0.0,
-                              throttle=throttle)
+        return SurfaceCommand(aileron=aileron, elevator=elevator, rudder=0.0, throttle=throttle)

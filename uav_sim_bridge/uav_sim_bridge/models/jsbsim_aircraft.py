@@ -18,6 +18,7 @@ rotated with the fixed ENU<->NED axis swap, i.e. meridian convergence between
 the origin and the aircraft is neglected (about 0.01 deg per km east at 47 deg
 latitude).  Positions go through pymap3d and are exact.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,7 +44,6 @@ DEFAULT_ORIGIN: frames.Origin = (47.397742, 8.545594, 488.0)
 
 DEFAULT_PHYSICS_DT: float = 1.0 / 120.0
 """Default physics step, s (120 Hz)."""
-
 
 
 def default_models_dir() -> Path:
@@ -90,8 +90,7 @@ class TrimPoint:
 
     def surface_command(self) -> SurfaceCommand:
         """Trim as a :class:`SurfaceCommand` (no aileron or rudder)."""
-        return SurfaceCommand(aileron=0.0, elevator=self.elevator, rudder=0.0,
-                              throttle=self.throttle)
+        return SurfaceCommand(aileron=0.0, elevator=self.elevator, rudder=0.0, throttle=self.throttle)
 
 
 class JSBSimAircraft:
@@ -138,8 +137,7 @@ class JSBSimAircraft:
             raise ValueError(f"dt must be > 0, got {dt}")
         if len(origin) != 3:
             raise ValueError("origin must be (lat0 deg, lon0 deg, h0 m)")
-        self._origin: tuple[float, float, float] = (
-            float(origin[0]), float(origin[1]), float(origin[2]))
+        self._origin: tuple[float, float, float] = (float(origin[0]), float(origin[1]), float(origin[2]))
         self._dt = float(dt)
         root = Path(models_dir) if models_dir is not None else default_models_dir()
         if quiet:
@@ -156,8 +154,7 @@ class JSBSimAircraft:
         self._model = model
         self._trim: TrimPoint | None = None
         self._last_command = SurfaceCommand(0.0, 0.0, 0.0, 0.0)
-        self.reinitialize(x=x, y=y, z=z, yaw=yaw, airspeed=airspeed,
-                          wind_enu=wind_enu, trim=trim)
+        self.reinitialize(x=x, y=y, z=z, yaw=yaw, airspeed=airspeed, wind_enu=wind_enu, trim=trim)
 
     # ------------------------------------------------------------------
     # Properties
@@ -264,11 +261,13 @@ class JSBSimAircraft:
 
         def residual(xv: np.ndarray) -> np.ndarray:
             self._set_ic(lat, lon, altitude_msl, 0.0, airspeed, xv[0], xv[1], xv[2], calm)
-            return np.array([
-                f["accelerations/udot-ft_sec2"] * frames.FT_TO_M,
-                f["accelerations/wdot-ft_sec2"] * frames.FT_TO_M,
-                f["accelerations/qdot-rad_sec2"],
-            ])
+            return np.array(
+                [
+                    f["accelerations/udot-ft_sec2"] * frames.FT_TO_M,
+                    f["accelerations/wdot-ft_sec2"] * frames.FT_TO_M,
+                    f["accelerations/qdot-rad_sec2"],
+                ]
+            )
 
         xv = np.array([0.08, -0.5, 0.6])
         steps = np.array([1e-4, 1e-4, 1e-4])
@@ -287,13 +286,14 @@ class JSBSimAircraft:
             xv = xv + scale * delta
             res = residual(xv)
         norm = float(np.linalg.norm(res))
-        if (norm > 1e-4 or not -1.0 <= xv[1] <= 1.0 or not 0.0 <= xv[2] <= 1.0
-                or not -0.5 < xv[0] < 0.5):
+        if norm > 1e-4 or not -1.0 <= xv[1] <= 1.0 or not 0.0 <= xv[2] <= 1.0 or not -0.5 < xv[0] < 0.5:
             raise RuntimeError(
                 f"no level trim at {airspeed} m/s (alpha={xv[0]:.3f}, elevator="
-                f"{xv[1]:.3f}, throttle={xv[2]:.3f}, residual={norm:.2e})")
-        return TrimPoint(airspeed=float(airspeed), alpha=float(xv[0]),
-                         elevator=float(xv[1]), throttle=float(xv[2]), residual=norm)
+                f"{xv[1]:.3f}, throttle={xv[2]:.3f}, residual={norm:.2e})"
+            )
+        return TrimPoint(
+            airspeed=float(airspeed), alpha=float(xv[0]), elevator=float(xv[1]), throttle=float(xv[2]), residual=norm
+        )
 
     def reinitialize(
         self,
@@ -360,11 +360,16 @@ class JSBSimAircraft:
     def wind(self) -> np.ndarray:
         """Current steady wind (air-mass velocity), ENU, m/s."""
         f = self._fdm
-        return frames.ned_to_enu(np.array([
-            f["atmosphere/wind-north-fps"],
-            f["atmosphere/wind-east-fps"],
-            f["atmosphere/wind-down-fps"],
-        ]) * frames.FT_TO_M)
+        return frames.ned_to_enu(
+            np.array(
+                [
+                    f["atmosphere/wind-north-fps"],
+                    f["atmosphere/wind-east-fps"],
+                    f["atmosphere/wind-down-fps"],
+                ]
+            )
+            * frames.FT_TO_M
+        )
 
     def state(self) -> AircraftState:
         """Current state in REP 103/105 frames (see :class:`AircraftState`)."""
@@ -372,18 +377,24 @@ class JSBSimAircraft:
         lat = f["position/lat-geod-deg"]
         lon = f["position/long-gc-deg"]
         alt = f["position/h-sl-meters"]
-        v_ned = np.array([
-            f["velocities/v-north-fps"],
-            f["velocities/v-east-fps"],
-            f["velocities/v-down-fps"],
-        ]) * frames.FT_TO_M
-        pqr = np.array([
-            f["velocities/p-rad_sec"],
-            f["velocities/q-rad_sec"],
-            f["velocities/r-rad_sec"],
-        ])
-        rpy = frames.euler_ned_frd_to_enu_flu(
-            f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
+        v_ned = (
+            np.array(
+                [
+                    f["velocities/v-north-fps"],
+                    f["velocities/v-east-fps"],
+                    f["velocities/v-down-fps"],
+                ]
+            )
+            * frames.FT_TO_M
+        )
+        pqr = np.array(
+            [
+                f["velocities/p-rad_sec"],
+                f["velocities/q-rad_sec"],
+                f["velocities/r-rad_sec"],
+            ]
+        )
+        rpy = frames.euler_ned_frd_to_enu_flu(f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
         return AircraftState(
             t=float(f.get_sim_time()),
             position=frames.geodetic_to_enu(lat, lon, alt, self._origin),
@@ -432,17 +443,25 @@ class FixedWingVehicle:
         self._autopilot = autopilot if autopilot is not None else FixedWingAutopilot()
         self._period = 1.0 / autopilot_rate_hz
         s = aircraft.state()
-        self._command = command if command is not None else HeadingAltSpeedCommand(
-            yaw=float(s.rpy[2]), yaw_rate=0.0, altitude=float(s.position[2]),
-            airspeed=float(s.airspeed))
+        self._command = (
+            command
+            if command is not None
+            else HeadingAltSpeedCommand(
+                yaw=float(s.rpy[2]), yaw_rate=0.0, altitude=float(s.position[2]), airspeed=float(s.airspeed)
+            )
+        )
         self.reset_autopilot()
 
     @classmethod
-    def create(cls, autopilot: FixedWingAutopilot | None = None,
-               autopilot_rate_hz: float = 50.0, **aircraft_kwargs: object) -> FixedWingVehicle:
+    def create(
+        cls, autopilot: FixedWingAutopilot | None = None, autopilot_rate_hz: float = 50.0, **aircraft_kwargs: object
+    ) -> FixedWingVehicle:
         """Build the aircraft from ``JSBSimAircraft(**aircraft_kwargs)`` and fly it."""
-        return cls(JSBSimAircraft(**aircraft_kwargs), autopilot=autopilot,  # type: ignore[arg-type]
-                   autopilot_rate_hz=autopilot_rate_hz)
+        return cls(
+            JSBSimAircraft(**aircraft_kwargs),
+            autopilot=autopilot,  # type: ignore[arg-type]
+            autopilot_rate_hz=autopilot_rate_hz,
+        )
 
     @property
     def aircraft(self) -> JSBSimAircraft:
@@ -491,8 +510,7 @@ class FixedWingVehicle:
             self._last_run = t
             # Next due time; skip due times already passed (physics slower
             # than the autopilot).
-            self._count = max(self._count + 1,
-                              math.floor((t - self._t0) / self._period + 1e-9) + 1)
+            self._count = max(self._count + 1, math.floor((t - self._t0) / self._period + 1e-9) + 1)
         self._aircraft.step()
 
     def run_for(self, duration: float) -> None:

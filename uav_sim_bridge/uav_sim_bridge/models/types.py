@@ -6,6 +6,7 @@ body frame (x forward, y left, z up).  Note the REP 103 sign consequences:
 a positive FLU pitch is nose **down**, a positive FLU yaw rate is a turn to
 the **left** (counter-clockwise seen from above).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -46,15 +46,26 @@ PARAMS = (
     Param("real_time_factor", 1.0, "Simulated seconds per wall second when not in lockstep", "", 0.01, 1000.0),
     Param("lockstep", False, "Advance only when every vehicle's setpoint for the tick has arrived"),
     Param("lockstep_rate", 20.0, "Control tick rate the lockstep waits on (= vehicle_control rate)", "Hz", 1.0, 120.0),
-    Param("lockstep_timeout", 10.0, "Wall time to wait for a tick's setpoints before going on without them", "s", 0.1, 3600.0),
-    Param("start_timeout", 120.0, "Lockstep: wall time to wait for every vehicle's controller at start", "s", 0.0, 3600.0),
+    Param(
+        "lockstep_timeout",
+        10.0,
+        "Wall time to wait for a tick's setpoints before going on without them",
+        "s",
+        0.1,
+        3600.0,
+    ),
+    Param(
+        "start_timeout", 120.0, "Lockstep: wall time to wait for every vehicle's controller at start", "s", 0.0, 3600.0
+    ),
     Param("physics_rate", 120.0, "JSBSim integration rate", "Hz", 10.0, 2000.0),
     Param("autopilot_rate", 50.0, "Baseline autopilot loop rate", "Hz", 1.0, 500.0),
     Param("odom_rate", 50.0, "Rate of /<id>/sim/odom", "Hz", 1.0, 500.0),
     Param("status_rate", 5.0, "Rate of /<id>/autopilot/status", "Hz", 0.1, 100.0),
     Param("ground_truth_rate", 10.0, "Rate of /sim/ground_truth", "Hz", 0.1, 500.0),
     Param("clock_rate", 50.0, "Rate of /clock (also published at every lockstep tick)", "Hz", 1.0, 2000.0),
-    Param("setpoint_timeout", 1.0, "A vehicle whose setpoints are older than this holds its last command", "s", 0.05, 60.0),
+    Param(
+        "setpoint_timeout", 1.0, "A vehicle whose setpoints are older than this holds its last command", "s", 0.05, 60.0
+    ),
     Param("duration", -1.0, "Stop after this much simulated time; -1 = the scenario's, 0 = never", "s", -1.0, 1e7),
     Param("record_dir", "", "If set, write the ground-truth time series there (trajectories.csv)"),
 )
@@ -111,14 +122,19 @@ class SimBridge(Node):
 
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS)
         self.pub_truth = self.create_publisher(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
-        self.pub_odom = {v: self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS) for v in self.ids}
+        self.pub_odom = {
+            v: self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS) for v in self.ids
+        }
         self.pub_status = {
-            v: self.create_publisher(AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS) for v in self.ids
+            v: self.create_publisher(AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS)
+            for v in self.ids
         }
         for v in self.ids:
             self.create_subscription(
-                AutopilotSetpoint, names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
-                lambda m, v=v: self._on_setpoint(v, m), names.COMMAND_QOS,
+                AutopilotSetpoint,
+                names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
+                lambda m, v=v: self._on_setpoint(v, m),
+                names.COMMAND_QOS,
             )
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
         self.get_logger().info(
@@ -146,7 +162,9 @@ class SimBridge(Node):
 
     def _reject(self, vid: str, why: str) -> None:
         self.rejected[vid] += 1
-        self.get_logger().warn(f"{vid}: rejected setpoint ({why}); {self.rejected[vid]} so far", throttle_duration_sec=5.0)
+        self.get_logger().warn(
+            f"{vid}: rejected setpoint ({why}); {self.rejected[vid]} so far", throttle_duration_sec=5.0
+        )
 
     # -- outputs ------------------------------------------------------------------
     def _odom(self, vid: str, s: AircraftState, stamp) -> Odometry:
@@ -187,7 +205,15 @@ class SimBridge(Node):
             self.pub_truth.publish(self._truth(states, stamp))
             if self.p["record_dir"]:
                 for vid, s in states.items():
-                    self.records.append((round(t, 6), vid, *(round(float(x), 3) for x in s.position), round(float(s.rpy[2]), 5), round(float(s.airspeed), 3)))
+                    self.records.append(
+                        (
+                            round(t, 6),
+                            vid,
+                            *(round(float(x), 3) for x in s.position),
+                            round(float(s.rpy[2]), 5),
+                            round(float(s.airspeed), 3),
+                        )
+                    )
         return True
 
     def _status(self, vid: str, t: float, stamp) -> AutopilotStatus:
@@ -265,6 +291,7 @@ class SimBridge(Node):
         self._publish(force_clock=True)
         self.sched["tick"].due(0)  # ticks are answered from t = 1/lockstep_rate on
         if lockstep:
+
             def controllers_up() -> bool:
                 return all(
                     self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) > 0
@@ -273,21 +300,27 @@ class SimBridge(Node):
                 )
 
             if not self._wait(ex, controllers_up, p["start_timeout"], "every vehicle's sensing and vehicle control"):
-                missing = [v for v in self.ids if self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) == 0]
+                missing = [
+                    v for v in self.ids if self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) == 0
+                ]
                 self.get_logger().warn(f"starting without controllers for {missing} after {p['start_timeout']:g} s")
         wall0 = time.monotonic()
         t_wall_report = wall0
         rtf = p["real_time_factor"]
         while rclpy.ok():
             if self.duration > 0 and self.sim.t >= self.duration - 1e-9:
-                self.get_logger().info(f"duration {self.duration:g} s reached; {self.lockstep_misses} lockstep ticks timed out")
+                self.get_logger().info(
+                    f"duration {self.duration:g} s reached; {self.lockstep_misses} lockstep ticks timed out"
+                )
                 return
             self.sim.step()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
             published = self._publish(force_clock=tick)
             if tick:
                 t = self.sim.t
-                ok = self._wait(ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}")
+                ok = self._wait(
+                    ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}"
+                )
                 if not ok and rclpy.ok():
                     self.lockstep_misses += 1
                     self.get_logger().warn(

@@ -1,0 +1,68 @@
+"""Full stack, JSBSim, five UAVs, bearing-only circle (seed 002) in lockstep.
+
+Acceptance (issue: spine): every final radius within 10 % of 2V/(pi k), every
+gap within 10 % of 72 deg, minimum separation over the whole run above 0.2 R.
+The numbers come from what the simulator publishes on /sim/ground_truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIO = REPO / "uav_sim_bridge" / "scenarios" / "circle5.yaml"
+MISSION = REPO / "uav_level3_planning" / "missions" / "orbit_t1.yaml"
+
+
+@pytest.mark.scenario
+def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, probe):
+    from uav_level2_formation.laws.bearing_circular import gain_for_radius, predicted_radius
+    from uav_level3_planning.core.circular_metrics import circular_metrics
+    from uav_level3_planning.core.mission import load_mission
+    from uav_sim_bridge.scenario import load_scenario
+    from uav_team_common.names import SENSOR_QOS, SIM_GROUND_TRUTH
+    from uav_team_msgs.msg import TrackArray
+
+    scenario = load_scenario(SCENARIO)
+    f = load_mission(MISSION).tasks[0].formation
+    r_pred = predicted_radius(f.airspeed, gain_for_radius(f.airspeed, f.radius))
+    ids = scenario.vehicle_ids()
+    vehicles = ",".join(ids)
+    sim_time = ("-p", "use_sim_time:=true")
+    truth = probe.subscribe(TrackArray, SIM_GROUND_TRUTH, SENSOR_QOS)
+    launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", vehicles), name="level1")
+    launcher.run("uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", vehicles), name="level2")
+    launcher.run(
+        "uav_level3_planning", "mission_planning_agent", *sim_time, "-p", f"mission_file:={MISSION}", name="level3"
+    )
+    sim = launcher.run(
+        "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
+    )
+
+    probe.spin_until(
+        lambda: sim.proc.poll() is not None, timeout=600.0, what=f"the {scenario.duration:g} s lockstep run to end"
+    )
+    assert sim.proc.returncode == 0, sim.output()[-3000:]
+    probe.spin_for(0.5)
+
+    samples = {}
+    for m in truth:
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        pos = {tr.track_id: (tr.position.x, tr.position.y, tr.position.z) for tr in m.tracks}
+        if all(v in pos for v in ids):
+            samples[round(t, 3)] = [pos[v] for v in ids]
+    times = np.array(sorted(samples))
+    assert times.size > 0.8 * scenario.duration * 10, f"only {times.size} ground-truth samples received"
+    assert times[-1] > scenario.duration - 1.0
+    positions = np.array([samples[t] for t in times])
+    m = circular_metrics(times, positions, np.zeros(2), predicted_radius=r_pred, radius_tol=0.10, gap_tol_deg=7.2)
+
+    radius_err = np.abs(np.asarray(m.final_radius) / r_pred - 1.0)
+    gaps = np.asarray(m.final_gaps_deg)
+    report = f"radii {np.round(m.final_radius, 1)}, gaps {np.round(gaps, 1)}, min separation {m.min_separation:.1f} m"
+    assert radius_err.max() <= 0.10, report
+    assert np.abs(gaps - 72.0).max() <= 7.2, report
+    assert m.min_separation > 0.2 * r_pred, report
