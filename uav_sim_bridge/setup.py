@@ -33,6 +33,8 @@ setup(
     entry_points={
         "console_scripts": [
             "sim_bridge = uav_sim_bridge.nodes.sim_bridge:main",
+            "network_emulator = uav_sim_bridge.nodes.network_emulator:main",
+            "recorder = uav_sim_bridge.nodes.recorder:main",
         ],
     },
 )

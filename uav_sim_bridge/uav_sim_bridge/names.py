@@ -7,8 +7,11 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     CLOCK_QOS,
     COMMAND_QOS,
     ODOM_QOS,
+    REMOVE_VEHICLE_SRV,
     SENSOR_QOS,
+    SET_WIND_SRV,
     SIM_GROUND_TRUTH,
     SIM_ODOM,
+    SPAWN_VEHICLE_SRV,
     vehicle_topic,
 )

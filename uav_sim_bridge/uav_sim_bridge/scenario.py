@@ -59,6 +59,13 @@ class Scenario:
         return [v.id for v in self.vehicles]
 
 
+def check_vehicle_id(v: str) -> str:
+    """A valid vehicle/target id doubles as a ROS namespace: lowercase letters, digits, _."""
+    if not _ID.match(v):
+        raise ValueError(f"expected a lowercase id like 'uav1' (letters, digits, _), got {v!r}")
+    return v
+
+
 def _check_id(r: Reader, key: str, seen: set[str]) -> str:
     v = r.str(key)
     if not _ID.match(v):
@@ -133,4 +140,5 @@ __all__ = [
     "VehicleSpec",
     "VEHICLE_MODELS",
     "load_scenario",
+    "check_vehicle_id",
 ]

@@ -17,7 +17,7 @@ import numpy as np
 
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
-from uav_sim_bridge.scenario import Scenario
+from uav_sim_bridge.scenario import VEHICLE_MODELS, Scenario, VehicleSpec
 
 
 class Periodic:
@@ -63,24 +63,60 @@ class TeamSimulator:
             raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")
         self.scenario = scenario
         self.physics_rate = float(physics_rate)
+        self.autopilot_rate = float(autopilot_rate)
+        self.models_dir = models_dir
         self.k = 0
-        o = scenario.origin
+        self.wind = np.array(scenario.wind, dtype=float)
         self.vehicles: dict[str, FixedWingVehicle] = {}
+        self.models: dict[str, str] = {}
         for v in scenario.vehicles:
-            ac = JSBSimAircraft(
-                model=v.model,
-                models_dir=models_dir,
-                dt=1.0 / self.physics_rate,
-                origin=(o.lat, o.lon, o.alt),
-                x=v.position[0],
-                y=v.position[1],
-                z=v.position[2],
-                yaw=v.yaw,
-                airspeed=v.airspeed,
-                wind_enu=scenario.wind,
-            )
-            self.vehicles[v.id] = FixedWingVehicle(ac, autopilot_rate_hz=autopilot_rate)
+            self.add_vehicle(v)
         self._targets0 = {t.id: (np.array(t.position), np.array(t.velocity)) for t in scenario.targets}
+
+    def add_vehicle(self, v: VehicleSpec) -> None:
+        """Put a vehicle into the running simulation (trimmed, in the current wind)."""
+        if v.id in self.vehicles:
+            raise ValueError(f"vehicle {v.id!r} already exists")
+        if v.model not in VEHICLE_MODELS:
+            raise ValueError(f"unknown model {v.model!r} (known: {', '.join(VEHICLE_MODELS)})")
+        bad = [
+            name
+            for name, x in (("position", v.position), ("yaw", (v.yaw,)), ("airspeed", (v.airspeed,)))
+            if not all(math.isfinite(c) for c in x)
+        ]
+        if bad:
+            raise ValueError(f"vehicle {v.id!r}: non-finite {', '.join(bad)}")
+        o = self.scenario.origin
+        ac = JSBSimAircraft(
+            model=v.model,
+            models_dir=self.models_dir,
+            dt=1.0 / self.physics_rate,
+            origin=(o.lat, o.lon, o.alt),
+            x=v.position[0],
+            y=v.position[1],
+            z=v.position[2],
+            yaw=v.yaw,
+            airspeed=v.airspeed,
+            wind_enu=tuple(self.wind),
+        )
+        # A spawned aircraft starts its own JSBSim clock at 0; physics is stepped in lockstep from here on.
+        self.vehicles[v.id] = FixedWingVehicle(ac, autopilot_rate_hz=self.autopilot_rate)
+        self.models[v.id] = v.model
+
+    def remove_vehicle(self, vehicle_id: str) -> None:
+        if vehicle_id not in self.vehicles:
+            raise ValueError(f"no vehicle {vehicle_id!r} (vehicles: {', '.join(self.vehicles) or 'none'})")
+        del self.vehicles[vehicle_id]
+        del self.models[vehicle_id]
+
+    def set_wind(self, wind_enu: tuple[float, float, float]) -> None:
+        """Steady wind (air-mass velocity, ENU m/s) for every vehicle."""
+        w = np.array(wind_enu, dtype=float)
+        if w.shape != (3,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind_enu!r}")
+        self.wind = w
+        for v in self.vehicles.values():
+            v.aircraft.set_wind(tuple(w))
 
     @property
     def t(self) -> float:

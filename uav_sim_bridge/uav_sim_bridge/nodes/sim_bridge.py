@@ -34,10 +34,11 @@ from rosgraph_msgs.msg import Clock
 from uav_sim_bridge import names
 from uav_sim_bridge.frames import quaternion_from_euler
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
-from uav_sim_bridge.scenario import ConfigError, load_scenario
+from uav_sim_bridge.scenario import ConfigError, VehicleSpec, check_vehicle_id, load_scenario
 from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
 from uav_team_common.params import Param, declare
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, Track, TrackArray
+from uav_team_msgs.srv import RemoveVehicle, SetWind, SpawnVehicle
 
 CLASS_TARGET, CLASS_VEHICLE = 1, 3
 
@@ -114,38 +115,112 @@ class SimBridge(Node):
             "clock": Periodic(p["clock_rate"], pr),
             "tick": Periodic(p["lockstep_rate"], pr),
         }
-        self.last_setpoint = {v: -math.inf for v in self.ids}  # sim time of the newest setpoint received
-        self.answered = {v: -math.inf for v in self.ids}  # stamp of the newest setpoint
-        self.rejected = {v: 0 for v in self.ids}
+        self.last_setpoint: dict[str, float] = {}  # sim time of the newest setpoint received
+        self.answered: dict[str, float] = {}  # stamp of the newest setpoint
+        self.rejected: dict[str, int] = {}
+        self.lockstep_members: set[str] = set(self.ids)  # spawned vehicles join at their first setpoint
         self.lockstep_misses = 0
         self.records: list[tuple] = []
+        self.pub_odom: dict = {}
+        self.pub_status: dict = {}
+        self.sub_setpoint: dict = {}
 
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS)
         self.pub_truth = self.create_publisher(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
-        self.pub_odom = {
-            v: self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS) for v in self.ids
-        }
-        self.pub_status = {
-            v: self.create_publisher(AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS)
-            for v in self.ids
-        }
         for v in self.ids:
-            self.create_subscription(
-                AutopilotSetpoint,
-                names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
-                lambda m, v=v: self._on_setpoint(v, m),
-                names.COMMAND_QOS,
-            )
+            self._wire(v)
+        self.create_service(SpawnVehicle, names.SPAWN_VEHICLE_SRV, self._on_spawn)
+        self.create_service(RemoveVehicle, names.REMOVE_VEHICLE_SRV, self._on_remove)
+        self.create_service(SetWind, names.SET_WIND_SRV, self._on_set_wind)
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
         self.get_logger().info(
             f"scenario '{self.scenario.name}' ({self.scenario.file}): {len(self.ids)} vehicles {self.ids}, "
             f"{len(self.scenario.targets)} targets, {mode}, duration {self.duration:g} s"
         )
 
+    def _wire(self, v: str) -> None:
+        """Publishers and the setpoint subscription of one vehicle."""
+        self.last_setpoint[v] = -math.inf
+        self.answered[v] = -math.inf
+        self.rejected[v] = 0
+        self.pub_odom[v] = self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS)
+        self.pub_status[v] = self.create_publisher(
+            AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS
+        )
+        self.sub_setpoint[v] = self.create_subscription(
+            AutopilotSetpoint,
+            names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
+            lambda m, v=v: self._on_setpoint(v, m),
+            names.COMMAND_QOS,
+        )
+
+    def _unwire(self, v: str) -> None:
+        self.destroy_publisher(self.pub_odom.pop(v))
+        self.destroy_publisher(self.pub_status.pop(v))
+        self.destroy_subscription(self.sub_setpoint.pop(v))
+        for d in (self.last_setpoint, self.answered, self.rejected):
+            d.pop(v, None)
+        self.lockstep_members.discard(v)
+
+    # -- run-time control -----------------------------------------------------------
+    def _on_spawn(self, req: SpawnVehicle.Request, res: SpawnVehicle.Response) -> SpawnVehicle.Response:
+        spec = VehicleSpec(
+            req.vehicle_id,
+            req.model or "zagi_mav",
+            (req.position.x, req.position.y, req.position.z),
+            req.yaw,
+            req.speed,
+        )
+        try:
+            check_vehicle_id(spec.id)
+            if spec.airspeed <= 0:
+                raise ValueError(f"speed must be > 0 m/s for a fixed-wing start, got {spec.airspeed}")
+            self.sim.add_vehicle(spec)
+        except ValueError as exc:
+            res.success, res.message = False, f"spawn refused: {exc}"
+            self.get_logger().warn(res.message)
+            return res
+        self.ids.append(spec.id)
+        self._wire(spec.id)
+        res.success = True
+        res.message = f"spawned {spec.id} ({spec.model}) at t={self.sim.t:.2f} s"
+        self.get_logger().info(res.message + "; it joins the lockstep at its first setpoint")
+        return res
+
+    def _on_remove(self, req: RemoveVehicle.Request, res: RemoveVehicle.Response) -> RemoveVehicle.Response:
+        try:
+            self.sim.remove_vehicle(req.vehicle_id)
+        except ValueError as exc:
+            res.success, res.message = False, f"remove refused: {exc}"
+            self.get_logger().warn(res.message)
+            return res
+        self.ids.remove(req.vehicle_id)
+        self._unwire(req.vehicle_id)
+        res.success, res.message = True, f"removed {req.vehicle_id} at t={self.sim.t:.2f} s"
+        self.get_logger().info(res.message)
+        return res
+
+    def _on_set_wind(self, req: SetWind.Request, res: SetWind.Response) -> SetWind.Response:
+        w = (req.wind.x, req.wind.y, req.wind.z)
+        try:
+            if req.turbulence != 0.0:
+                raise ValueError("turbulence is not modelled yet; set 0")
+            self.sim.set_wind(w)
+        except ValueError as exc:
+            res.success, res.message = False, f"wind refused: {exc}"
+            self.get_logger().warn(res.message)
+            return res
+        res.success, res.message = True, f"wind set to ({w[0]:g}, {w[1]:g}, {w[2]:g}) m/s ENU at t={self.sim.t:.2f} s"
+        self.get_logger().info(res.message)
+        return res
+
     # -- inputs -------------------------------------------------------------------
     def _on_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
+        if vid not in self.sim.vehicles:
+            return  # removed while the message was in flight
         t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         self.answered[vid] = max(self.answered[vid], t)
+        self.lockstep_members.add(vid)
         if m.mode == AutopilotSetpoint.MODE_HOLD:
             self.last_setpoint[vid] = self.sim.t
             return  # keep flying the current command
@@ -220,7 +295,7 @@ class SimBridge(Node):
         age = t - self.last_setpoint[vid]
         m = AutopilotStatus(vehicle_id=vid, autopilot_type=AutopilotStatus.AUTOPILOT_SIMULATED)
         m.header.stamp = stamp
-        m.vehicle_model = next(v.model for v in self.scenario.vehicles if v.id == vid)
+        m.vehicle_model = self.sim.models[vid]
         m.mode = "HEADING_ALT_SPEED" if age <= self.p["setpoint_timeout"] else "HOLD_LAST_SETPOINT"
         m.setpoint_mode = AutopilotSetpoint.MODE_HEADING_ALT_SPEED
         m.armed, m.link_ok = True, True
@@ -262,7 +337,8 @@ class SimBridge(Node):
 
     # -- the loop -----------------------------------------------------------------
     def _all_answered(self, t: float) -> list[str]:
-        return [v for v in self.ids if self.answered[v] < t - 1e-6]
+        """Lockstep members that have not answered tick t yet."""
+        return [v for v in self.ids if v in self.lockstep_members and self.answered[v] < t - 1e-6]
 
     def _wait(self, ex: SingleThreadedExecutor, ready, timeout: float, what: str) -> bool:
         """Spin until ready() is true or `timeout` wall seconds passed; re-publish time meanwhile."""
