@@ -385,8 +385,10 @@ class SimBridge(Node):
         rtf = p["real_time_factor"]
         while rclpy.ok():
             if self.duration > 0 and self.sim.t >= self.duration - 1e-9:
+                wall = time.monotonic() - wall0
                 self.get_logger().info(
-                    f"duration {self.duration:g} s reached; {self.lockstep_misses} lockstep ticks timed out"
+                    f"duration {self.duration:g} s reached: {self.sim.t:.1f} s simulated in {wall:.1f} s of wall time "
+                    f"(real-time factor {self.sim.t / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out"
                 )
                 return
             self.sim.step()
