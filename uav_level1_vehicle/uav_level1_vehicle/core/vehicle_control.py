@@ -65,16 +65,39 @@ class VehicleSnapshot:
     yaw: float  # rad, ENU
     course: float  # rad, ENU course over ground
     airspeed: float  # m/s
+    velocity: np.ndarray | None = None  # (3,) m/s, ENU ground velocity (needed for acceleration guidance)
 
 
 @dataclass(frozen=True)
 class Guidance:
-    """The part of a GuidanceCommand vehicle control acts on (heading-rate mode)."""
+    """The part of a GuidanceCommand vehicle control acts on.
+
+    Heading-rate guidance (bearing-only law) sets `heading_rate`; acceleration
+    guidance (differential-game pursuit, consensus) sets `acceleration` instead
+    and is turned into a turn rate and an airspeed by `acceleration_to_turn`.
+    NaN altitude / airspeed mean "hold the current one".
+    """
 
     t: float  # s, stamp
     heading_rate: float  # rad/s, CCW positive
     altitude: float  # m
     airspeed: float  # m/s
+    acceleration: tuple[float, float, float] | None = None  # m/s^2, ENU
+
+
+def acceleration_to_turn(velocity: np.ndarray, accel: tuple[float, float, float], lead: float) -> tuple[float, float]:
+    """(turn rate, along-track speed change) that realise a horizontal acceleration on a fixed wing.
+
+    A fixed wing can only turn (normal acceleration = V * omega) and speed up or
+    slow down along its path: omega = (v x a)_z / |v_h|^2, and the along-track
+    component a_t = v.a / |v_h| changes the airspeed by a_t * lead over `lead` seconds.
+    """
+    vx, vy = float(velocity[0]), float(velocity[1])
+    v2 = vx * vx + vy * vy
+    if v2 < 1.0:
+        return 0.0, 0.0
+    ax, ay = float(accel[0]), float(accel[1])
+    return (vx * ay - vy * ax) / v2, (vx * ax + vy * ay) / math.sqrt(v2) * lead
 
 
 @dataclass(frozen=True)
@@ -97,6 +120,7 @@ class ControllerConfig:
     hold_radius: float = 0.0  # m, 0 = 1.5 x minimum turn radius
     hold_altitude: float = float("nan")  # m, NaN = altitude at hold entry
     hold_airspeed: float = float("nan")  # m/s, NaN = airspeed at hold entry
+    speed_lead: float = 2.0  # s, acceleration guidance: airspeed target = V + a_t * speed_lead
 
 
 @dataclass(frozen=True)
@@ -189,13 +213,20 @@ class VehicleController:
             assert guidance is not None
             self._orbit = None  # a later hold starts from where the vehicle is then
             env = self.config.envelope
-            airspeed = min(max(guidance.airspeed, env.min_airspeed), env.max_airspeed)
+            omega_cmd, airspeed_cmd = guidance.heading_rate, guidance.airspeed
+            if guidance.acceleration is not None and s.velocity is not None:
+                omega_cmd, dv = acceleration_to_turn(s.velocity, guidance.acceleration, self.config.speed_lead)
+                airspeed_cmd = s.airspeed + dv
+            if not math.isfinite(airspeed_cmd):
+                airspeed_cmd = s.airspeed
+            airspeed = min(max(airspeed_cmd, env.min_airspeed), env.max_airspeed)
             w_max = env.max_turn_rate(airspeed)
-            omega = min(max(guidance.heading_rate, -w_max), w_max)
+            omega = min(max(omega_cmd, -w_max), w_max)
             if self._psi_ref is None or abs(wrap_pi(self._psi_ref - s.yaw)) > self.config.max_heading_lead:
                 self._psi_ref = s.yaw
             self._psi_ref = wrap_pi(self._psi_ref + omega * dt)
-            alt = min(max(guidance.altitude, env.min_altitude), env.max_altitude)
+            alt_cmd = guidance.altitude if math.isfinite(guidance.altitude) else float(s.position[2])
+            alt = min(max(alt_cmd, env.min_altitude), env.max_altitude)
             return Setpoint(self._psi_ref, omega, alt, airspeed, "guidance")
         self._psi_ref = None
         return self._fly_orbit(s, self._hold_orbit(s), "hold")

@@ -16,7 +16,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from uav_level1_vehicle import names
-from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position
+from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_velocity
 from uav_level1_vehicle.core.vehicle_control import (
     ControllerConfig,
     Envelope,
@@ -93,22 +93,39 @@ class VehicleControlAgent(Node):
             yaw=msg.yaw,
             course=msg.course,
             airspeed=msg.airspeed if math.isfinite(msg.airspeed) else msg.groundspeed,
+            velocity=state_velocity(msg),
         )
 
     def _on_guidance(self, msg: GuidanceCommand) -> None:
-        if msg.mode != GuidanceCommand.MODE_HEADING_RATE:
+        t = stamp_to_s(msg.header.stamp)
+        if msg.mode == GuidanceCommand.MODE_HEADING_RATE:
+            need = {"heading_rate": msg.heading_rate}
+            g = Guidance(t, msg.heading_rate, msg.altitude, msg.airspeed)
+        elif msg.mode == GuidanceCommand.MODE_ACCELERATION:
+            a = (msg.acceleration.x, msg.acceleration.y, msg.acceleration.z)
+            need = {"acceleration.x": a[0], "acceleration.y": a[1]}
+            g = Guidance(
+                t,
+                float("nan"),
+                msg.altitude,
+                msg.airspeed,
+                acceleration=(a[0], a[1], a[2] if math.isfinite(a[2]) else 0.0),
+            )
+        else:
             self.get_logger().warn(
-                f"guidance mode {msg.mode} not flown by this fixed-wing controller; ignored", throttle_duration_sec=5.0
+                f"guidance mode {msg.mode} from law '{msg.law}' is not flown by this fixed-wing controller "
+                "(heading-rate and acceleration are); ignored",
+                throttle_duration_sec=5.0,
             )
             return
-        vals = (msg.heading_rate, msg.altitude, msg.airspeed)
-        if not all(math.isfinite(v) for v in vals):
+        bad = [k for k, v in need.items() if not math.isfinite(v)]
+        if bad:
             self.rejected += 1
             self.get_logger().warn(
-                f"rejected guidance with non-finite fields {vals} from law '{msg.law}'", throttle_duration_sec=5.0
+                f"rejected guidance from law '{msg.law}': non-finite {', '.join(bad)}", throttle_duration_sec=5.0
             )
             return
-        self.guidance = Guidance(stamp_to_s(msg.header.stamp), msg.heading_rate, msg.altitude, msg.airspeed)
+        self.guidance = g
 
     def _on_command(self, req: VehicleCommand.Request, res: VehicleCommand.Response) -> VehicleCommand.Response:
         order = req.order
@@ -147,7 +164,9 @@ class VehicleControlAgent(Node):
             return
         # Guidance ages are judged on the control clock (sim time under the simulator).
         snap = self.snapshot
-        snap = VehicleSnapshot(now.nanoseconds * 1e-9, snap.position, snap.yaw, snap.course, snap.airspeed)
+        snap = VehicleSnapshot(
+            now.nanoseconds * 1e-9, snap.position, snap.yaw, snap.course, snap.airspeed, snap.velocity
+        )
         sp = self.ctrl.update(snap, self.guidance)
         if sp.source != self._last_source:
             self.get_logger().info(f"setpoints now from {sp.source}")

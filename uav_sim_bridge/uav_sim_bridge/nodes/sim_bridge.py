@@ -114,6 +114,7 @@ class SimBridge(Node):
             "truth": Periodic(p["ground_truth_rate"], pr),
             "clock": Periodic(p["clock_rate"], pr),
             "tick": Periodic(p["lockstep_rate"], pr),
+            "intake": Periodic(p["lockstep_rate"], pr),
         }
         self.last_setpoint: dict[str, float] = {}  # sim time of the newest setpoint received
         self.answered: dict[str, float] = {}  # stamp of the newest setpoint
@@ -122,6 +123,7 @@ class SimBridge(Node):
         self.lockstep_misses = 0
         self.records: list[tuple] = []
         self.pub_odom: dict = {}
+        self._odom_msgs: dict[str, Odometry] = {}
         self.pub_status: dict = {}
         self.sub_setpoint: dict = {}
 
@@ -155,6 +157,7 @@ class SimBridge(Node):
         )
 
     def _unwire(self, v: str) -> None:
+        self._odom_msgs.pop(v, None)
         self.destroy_publisher(self.pub_odom.pop(v))
         self.destroy_publisher(self.pub_status.pop(v))
         self.destroy_subscription(self.sub_setpoint.pop(v))
@@ -243,10 +246,13 @@ class SimBridge(Node):
 
     # -- outputs ------------------------------------------------------------------
     def _odom(self, vid: str, s: AircraftState, stamp) -> Odometry:
-        m = Odometry()
+        # One message object per vehicle, refilled: publish() serializes it at once (hot path).
+        m = self._odom_msgs.get(vid)
+        if m is None:
+            m = self._odom_msgs[vid] = Odometry()
+            m.header.frame_id = "map"
+            m.child_frame_id = f"{vid}/base_link"
         m.header.stamp = stamp
-        m.header.frame_id = "map"
-        m.child_frame_id = f"{vid}/base_link"
         pp = m.pose.pose
         pp.position.x, pp.position.y, pp.position.z = (float(x) for x in s.position)
         q = quaternion_from_euler(*(float(a) for a in s.rpy))
@@ -261,7 +267,7 @@ class SimBridge(Node):
     def _publish(self, force_clock: bool = False) -> bool:
         """Publish whatever is due at this step; True if anything was."""
         k, t = self.sim.k, self.sim.t
-        due = {name: sched.due(k) for name, sched in self.sched.items() if name != "tick"}
+        due = {name: self.sched[name].due(k) for name in ("clock", "odom", "status", "truth")}
         if force_clock:
             due["clock"] = True
         if not any(due.values()):
@@ -393,7 +399,7 @@ class SimBridge(Node):
                 return
             self.sim.step()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
-            published = self._publish(force_clock=tick)
+            self._publish(force_clock=tick)
             if tick:
                 t = self.sim.t
                 ok = self._wait(
@@ -412,7 +418,7 @@ class SimBridge(Node):
                     if left <= 0:
                         break
                     ex.spin_once(timeout_sec=left)
-            if published:  # take in setpoints at the output rate, not every physics step
+            if self.sched["intake"].due(self.sim.k):  # take in setpoints at the control rate, not every step
                 ex.spin_once(timeout_sec=0)
             now = time.monotonic()
             if now - t_wall_report > 10.0:
