@@ -17,6 +17,7 @@ for _pkg in (
     "uav_level2_formation",
     "uav_level1_vehicle",
     "uav_sim_bridge",
+    "uav_team_msgs",  # uav_team_common (the config reader used by scenario / mission files)
 ):
     _root = str(_REPO_ROOT / _pkg)
     if _root not in sys.path:

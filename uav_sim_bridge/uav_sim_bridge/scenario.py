@@ -15,7 +15,7 @@ from pathlib import Path
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
 #: Vehicle models the simulator can fly (issue 3 adds more).
-VEHICLE_MODELS = ("zagi_mav",)
+VEHICLE_MODELS = ("zagi_mav", "unicycle")
 _ID = re.compile(r"^[a-z][a-z0-9_]*$")
 
 

@@ -12,12 +12,32 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
+from uav_sim_bridge.models.kinematic_vehicles import UnicycleVehicle
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import VEHICLE_MODELS, Scenario, VehicleSpec
+
+
+class SimVehicle(Protocol):
+    """What the simulator needs of a vehicle with its baseline autopilot."""
+
+    @property
+    def command(self) -> HeadingAltSpeedCommand: ...
+
+    @property
+    def throttle(self) -> float: ...
+
+    def set_command(self, cmd: HeadingAltSpeedCommand) -> None: ...
+
+    def set_wind(self, wind_enu: tuple[float, float, float]) -> None: ...
+
+    def step(self) -> None: ...
+
+    def state(self) -> AircraftState: ...
 
 
 class Periodic:
@@ -67,7 +87,7 @@ class TeamSimulator:
         self.models_dir = models_dir
         self.k = 0
         self.wind = np.array(scenario.wind, dtype=float)
-        self.vehicles: dict[str, FixedWingVehicle] = {}
+        self.vehicles: dict[str, SimVehicle] = {}
         self.models: dict[str, str] = {}
         for v in scenario.vehicles:
             self.add_vehicle(v)
@@ -86,11 +106,18 @@ class TeamSimulator:
         ]
         if bad:
             raise ValueError(f"vehicle {v.id!r}: non-finite {', '.join(bad)}")
+        self.vehicles[v.id] = self._make(v)
+        self.models[v.id] = v.model
+
+    def _make(self, v: VehicleSpec) -> SimVehicle:
         o = self.scenario.origin
+        dt = 1.0 / self.physics_rate
+        if v.model == "unicycle":
+            return UnicycleVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, v.airspeed, dt, tuple(self.wind))
         ac = JSBSimAircraft(
             model=v.model,
             models_dir=self.models_dir,
-            dt=1.0 / self.physics_rate,
+            dt=dt,
             origin=(o.lat, o.lon, o.alt),
             x=v.position[0],
             y=v.position[1],
@@ -100,8 +127,7 @@ class TeamSimulator:
             wind_enu=tuple(self.wind),
         )
         # A spawned aircraft starts its own JSBSim clock at 0; physics is stepped in lockstep from here on.
-        self.vehicles[v.id] = FixedWingVehicle(ac, autopilot_rate_hz=self.autopilot_rate)
-        self.models[v.id] = v.model
+        return FixedWingVehicle(ac, autopilot_rate_hz=self.autopilot_rate)
 
     def remove_vehicle(self, vehicle_id: str) -> None:
         if vehicle_id not in self.vehicles:
@@ -116,7 +142,7 @@ class TeamSimulator:
             raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind_enu!r}")
         self.wind = w
         for v in self.vehicles.values():
-            v.aircraft.set_wind(tuple(w))
+            v.set_wind(tuple(w))
 
     @property
     def t(self) -> float:

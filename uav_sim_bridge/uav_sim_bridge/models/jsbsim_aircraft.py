@@ -500,6 +500,15 @@ class FixedWingVehicle:
         """Set the heading / altitude / airspeed set-point (held until changed)."""
         self._command = cmd
 
+    def set_wind(self, wind_enu: Sequence[float]) -> None:
+        """Steady wind (air-mass velocity, ENU, m/s)."""
+        self._aircraft.set_wind(wind_enu)
+
+    @property
+    def throttle(self) -> float:
+        """Current throttle command, [0, 1]."""
+        return float(self._aircraft.last_command.throttle)
+
     def step(self) -> None:
         """Run the autopilot if it is due, then advance the physics one step."""
         t = self._aircraft.sim_time

@@ -308,7 +308,7 @@ class SimBridge(Node):
         m.last_setpoint_age = float(age) if math.isfinite(age) else -1.0
         m.battery_fraction = float("nan")
         m.fuel_fraction = float("nan")
-        m.throttle = float(self.sim.vehicles[vid].aircraft.last_command.throttle)
+        m.throttle = self.sim.vehicles[vid].throttle
         return m
 
     def _truth(self, states: dict[str, AircraftState], stamp) -> TrackArray:
