@@ -190,6 +190,8 @@ class FormationLaw(Protocol):
 _LAWS: Mapping[str, str] = MappingProxyType(
     {
         "bearing_circular": ".bearing_circular:BearingCircularLaw",
+        "consensus_4th_order": ".consensus:ConsensusLaw",
+        "differential_game": ".differential_game:DifferentialGameLaw",
     }
 )
 
