@@ -34,6 +34,7 @@ setup(
         "console_scripts": [
             "sensing_agent = uav_level1_vehicle.nodes.sensing_agent:main",
             "vehicle_control_agent = uav_level1_vehicle.nodes.vehicle_control_agent:main",
+            "communication_agent = uav_level1_vehicle.nodes.communication_agent:main",
             "level1_stack = uav_level1_vehicle.nodes.level1_stack:main",
         ],
     },

@@ -5,6 +5,8 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     AUTOPILOT_STATUS,
     BEARINGS,
     CLOCK,
+    COMM_NEIGHBORS,
+    COMM_RX,
     COMMAND_QOS,
     DETECTIONS,
     GUIDANCE_COMMAND,
@@ -14,5 +16,6 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     SIM_GROUND_TRUTH,
     SIM_ODOM,
     STATE,
+    TEAM_BROADCAST,
     VEHICLE_COMMAND_SRV,
 )

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
+from uav_level2_formation.formation_setup import Neighbors, SpecView
 from uav_level2_formation.laws.base import GuidanceOutput
-from uav_level2_formation.laws.bearing_circular import BearingCircularParams
-from uav_team_msgs.msg import FormationSpec, GuidanceCommand
+from uav_team_msgs.msg import FormationSpec, GuidanceCommand, NeighborTable
 
 _MODES = {
     "heading_rate": GuidanceCommand.MODE_HEADING_RATE,
@@ -32,12 +32,43 @@ def gains_of(spec: FormationSpec) -> dict[str, float]:
     return out
 
 
-def bearing_params(spec: FormationSpec) -> BearingCircularParams:
-    """BearingCircularParams of a bearing_circular spec (validated, feasible)."""
-    g = gains_of(spec)
-    p = BearingCircularParams.from_mapping({**g, "altitude": spec.altitude, "airspeed": spec.airspeed})
-    p.check_feasible()
-    return p
+def spec_view(spec: FormationSpec) -> SpecView:
+    """The message as plain data for `formation_setup.prepare` (ValueError on malformed gains)."""
+    return SpecView(
+        law=spec.law,
+        formation_id=spec.formation_id,
+        members=tuple(spec.members),
+        leader=spec.leader,
+        target_id=spec.target_id,
+        adjacency=tuple(float(a) for a in spec.adjacency),
+        adjacency_size=int(spec.adjacency_size),
+        offsets=tuple((o.x, o.y, o.z) for o in spec.offsets),
+        center=(spec.center.x, spec.center.y, spec.center.z),
+        has_center=spec.has_center,
+        gains=gains_of(spec),
+        dt=float(spec.dt),
+        altitude=float(spec.altitude),
+        airspeed=float(spec.airspeed),
+        leader_connected_option=spec.leader_connected_option,
+    )
+
+
+def neighbors_of(table: NeighborTable | None) -> Neighbors:
+    if table is None:
+        return Neighbors()
+    ok = [
+        n
+        for n in table.neighbors
+        if all(
+            math.isfinite(v)
+            for v in (n.position.x, n.position.y, n.position.z, n.velocity.x, n.velocity.y, n.velocity.z)
+        )
+    ]
+    return Neighbors(
+        ids=tuple(n.vehicle_id for n in ok),
+        positions=np.array([(n.position.x, n.position.y, n.position.z) for n in ok]).reshape(-1, 3),
+        velocities=np.array([(n.velocity.x, n.velocity.y, n.velocity.z) for n in ok]).reshape(-1, 3),
+    )
 
 
 def guidance_msg(out: GuidanceOutput, vehicle_id: str, stamp) -> GuidanceCommand:

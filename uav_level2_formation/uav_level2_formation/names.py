@@ -2,6 +2,7 @@
 
 from uav_team_common.names import (  # noqa: F401  (re-exported)
     BEARINGS,
+    COMM_NEIGHBORS,
     COMMAND_QOS,
     DETECTIONS,
     FORMATION_COMMAND,

@@ -64,6 +64,11 @@ def _spin(nodes: list[Node]) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A SIGTERM that lands while the executor builds its wait set surfaces as an
+        # RCLError on the now-invalid context: that is a shutdown, not a failure.
+        if rclpy.ok():
+            raise
     finally:
         for n in nodes:
             n.destroy_node()

@@ -1,9 +1,15 @@
 """formation_control_agent: the formation law of the current FormationSpec -> guidance.
 
-Subscribes  formation/spec (FormationSpec, latched; from local mission planning),
-            sensing/bearings (BearingArray), state (VehicleState)
-Publishes   formation/command (GuidanceCommand) at `rate` while a spec is active
-            and its inputs are fresh; nothing otherwise (vehicle control then holds)
+Subscribes  formation/spec (FormationSpec, latched; from local mission planning;
+            a new spec switches the law at run time), sensing/bearings
+            (BearingArray), state (VehicleState), comm/neighbors (NeighborTable)
+Publishes   formation/command (GuidanceCommand) at `rate` (consensus: at its dt)
+            while a spec is active and its inputs are fresh; nothing otherwise
+            (vehicle control then holds)
+
+Laws (ARCHITECTURE 6): bearing_circular (seed 002), differential_game (seed 000),
+consensus_4th_order (seed 001); see formation_setup for each spec's fields. A spec
+that cannot be flown is rejected with the reason and the previous one is kept.
 """
 
 from __future__ import annotations
@@ -15,15 +21,17 @@ from rclpy.node import Node
 
 from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_velocity
 from uav_level2_formation import names
-from uav_level2_formation.convert import bearing_params, guidance_msg
-from uav_level2_formation.laws.base import LawInput, get_law
+from uav_level2_formation.convert import guidance_msg, neighbors_of, spec_view
+from uav_level2_formation.formation_setup import Prepared, prepare
+from uav_level2_formation.laws.base import LawInput
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import Bearing, BearingArray, FormationSpec, GuidanceCommand, VehicleState
+from uav_team_msgs.msg import Bearing, BearingArray, FormationSpec, GuidanceCommand, NeighborTable, VehicleState
 
 PARAMS = (
-    Param("rate", 10.0, "Rate of the formation law", "Hz", 0.1, 100.0),
+    Param("rate", 10.0, "Rate of the formation law (consensus runs at its spec's dt)", "Hz", 0.1, 100.0),
     Param("bearing_timeout", 3.0, "Bearings older than this are stale: no command is sent", "s", 0.1, 60.0),
+    Param("neighbor_timeout", 1.0, "A neighbour table older than this is stale", "s", 0.05, 60.0),
 )
 
 
@@ -32,37 +40,44 @@ class FormationControlAgent(Node):
         super().__init__("formation_control_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
         p = declare(self, PARAMS)
+        self.period = 1.0 / p["rate"]
         self.bearing_timeout = p["bearing_timeout"]
-        self.spec: FormationSpec | None = None
-        self.params = None
-        self.law = None
+        self.neighbor_timeout = p["neighbor_timeout"]
+        self.active: Prepared | None = None
         self.bearings: BearingArray | None = None
         self.state: VehicleState | None = None
-        self._stale_logged = False
+        self.neighbors: NeighborTable | None = None
+        self._accel = _AccelEstimator()
+        self._why_not = ""
 
         self.pub = self.create_publisher(GuidanceCommand, names.FORMATION_COMMAND, names.COMMAND_QOS)
         self.create_subscription(FormationSpec, names.FORMATION_SPEC, self._on_spec, names.LATCHED_QOS)
         self.create_subscription(BearingArray, names.BEARINGS, self._on_bearings, names.SENSOR_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
-        self.create_timer(1.0 / p["rate"], self._tick)
+        self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbors, names.SENSOR_QOS)
+        self.timer = self.create_timer(self.period, self._tick)
 
     def _on_spec(self, spec: FormationSpec) -> None:
         if spec.law == "":
-            self.spec = self.params = self.law = None
+            self.active = None
             self.get_logger().info(f"formation '{spec.formation_id}' ended: no formation law active")
             return
         try:
-            law = get_law(spec.law)
-            if spec.law != FormationSpec.LAW_BEARING_CIRCULAR:
-                raise ValueError(f"law '{spec.law}' is not wired to this agent yet (available: bearing_circular)")
-            params = bearing_params(spec)
+            prepared = prepare(spec_view(spec), self.vehicle_id)
         except ValueError as exc:
-            self.get_logger().error(f"rejected formation spec '{spec.formation_id}': {exc}; keeping the previous one")
+            self.get_logger().error(
+                f"rejected formation spec '{spec.formation_id}' ({spec.law}): {exc}; keeping the previous one"
+            )
             return
-        self.spec, self.params, self.law = spec, params, law
+        old = self.active.spec.law if self.active else "none"
+        self.active = prepared
+        period = prepared.period or self.period
+        if abs(self.timer.timer_period_ns * 1e-9 - period) > 1e-9:
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(period, self._tick)
         self.get_logger().info(
-            f"formation '{spec.formation_id}': {spec.law} about '{spec.target_id}' with {len(spec.members)} members, "
-            f"k={params.k:.4f}, rho={params.rho:g}, predicted R={params.predicted_radius:.1f} m"
+            f"formation '{spec.formation_id}': {old} -> {spec.law} with {len(spec.members)} members, "
+            f"{prepared.summary}; running every {period:g} s"
         )
 
     def _on_bearings(self, msg: BearingArray) -> None:
@@ -74,54 +89,104 @@ class FormationControlAgent(Node):
     def _on_state(self, msg: VehicleState) -> None:
         if state_is_finite(msg):
             self.state = msg
+            self._accel.update(stamp_to_s(msg.header.stamp), state_velocity(msg))
 
-    def _law_input(self) -> LawInput | None:
-        spec, b, s = self.spec, self.bearings, self.state
-        assert spec is not None and b is not None and s is not None
-        members = set(spec.members) - {self.vehicle_id}
-        others = [
-            x for x in b.bearings if x.source_type == Bearing.SOURCE_VEHICLE and (not members or x.source_id in members)
-        ]
+    def _on_neighbors(self, msg: NeighborTable) -> None:
+        self.neighbors = msg
+
+    def _inputs(self, now: float) -> tuple[LawInput, object] | str:
+        """The law's input and parameters now, or why there are none."""
+        f, s = self.active, self.state
+        assert f is not None
+        if s is None:
+            return "no state yet"
+        spec = f.spec
         target = None
-        if spec.has_center:
-            hits = [
-                x.bearing
+        others = []
+        if spec.law == FormationSpec.LAW_BEARING_CIRCULAR:
+            b = self.bearings
+            if b is None or now - stamp_to_s(b.header.stamp) > self.bearing_timeout:
+                return "no fresh bearings"
+            members = set(spec.members) - {self.vehicle_id}
+            others = [
+                x
                 for x in b.bearings
-                if x.source_type == Bearing.SOURCE_TARGET and x.source_id == spec.target_id
+                if x.source_type == Bearing.SOURCE_VEHICLE and (not members or x.source_id in members)
             ]
-            if not hits:
-                return None
-            target = hits[0]
-        return LawInput(
+            if spec.has_center:
+                hits = [
+                    x.bearing
+                    for x in b.bearings
+                    if x.source_type == Bearing.SOURCE_TARGET and x.source_id == spec.target_id
+                ]
+                if not hits:
+                    return f"target '{spec.target_id}' not in view"
+                target = hits[0]
+        table = self.neighbors
+        fresh = table is not None and now - stamp_to_s(table.header.stamp) <= self.neighbor_timeout
+        nb = neighbors_of(table if fresh else None)
+        try:
+            params = f.params_at(now, nb, self._accel.higher())
+        except LookupError as exc:
+            return str(exc)
+        inp = LawInput(
             position=state_position(s),
             velocity=state_velocity(s),
             yaw=s.yaw,
             speed=s.airspeed if math.isfinite(s.airspeed) else s.groundspeed,
+            neighbor_ids=nb.ids,
+            neighbor_positions=nb.positions,
+            neighbor_velocities=nb.velocities,
             target_bearing=target,
             bearings=np.array([x.bearing for x in others], dtype=float),
             bearing_ids=tuple(x.source_id for x in others),
-            t=stamp_to_s(b.header.stamp),
+            t=now,
         )
+        return inp, params
 
     def _tick(self) -> None:
-        if self.spec is None or self.bearings is None or self.state is None:
+        if self.active is None:
             return
-        now = self.get_clock().now()
-        age = now.nanoseconds * 1e-9 - stamp_to_s(self.bearings.header.stamp)
-        inp = self._law_input() if age <= self.bearing_timeout else None
-        if inp is None:
-            if not self._stale_logged:
-                why = (
-                    f"bearings {age:.1f} s old"
-                    if age > self.bearing_timeout
-                    else f"target '{self.spec.target_id}' not in view"
-                )
-                self.get_logger().warn(f"no formation command: {why}")
-                self._stale_logged = True
+        now_t = self.get_clock().now()
+        got = self._inputs(now_t.nanoseconds * 1e-9)
+        if isinstance(got, str):
+            if got != self._why_not:
+                self.get_logger().warn(f"no formation command: {got}")
+                self._why_not = got
             return
-        self._stale_logged = False
-        out = self.law.compute(inp, self.params)
-        self.pub.publish(guidance_msg(out, self.vehicle_id, now.to_msg()))
+        self._why_not = ""
+        inp, params = got
+        try:
+            out = self.active.law.compute(inp, params)
+        except ValueError as exc:
+            self.get_logger().error(f"law {self.active.spec.law} refused its inputs: {exc}", throttle_duration_sec=5.0)
+            return
+        self.pub.publish(guidance_msg(out, self.vehicle_id, now_t.to_msg()))
+
+
+class _AccelEstimator:
+    """Own horizontal acceleration and jerk from successive velocities (for the 4th-order law)."""
+
+    def __init__(self, tau: float = 0.2) -> None:
+        self.tau = tau
+        self._t: float | None = None
+        self._v = np.zeros(2)
+        self.acc = np.zeros(2)
+        self.jerk = np.zeros(2)
+
+    def update(self, t: float, v: np.ndarray) -> None:
+        if self._t is not None and t > self._t:
+            dt = t - self._t
+            a = (v[:2] - self._v) / dt
+            alpha = dt / (self.tau + dt)
+            new_acc = self.acc + alpha * (a - self.acc)
+            self.jerk += alpha * ((new_acc - self.acc) / dt - self.jerk)
+            self.acc = new_acc
+        self._t, self._v = t, np.array(v[:2], dtype=float)
+
+    def higher(self) -> np.ndarray:
+        """[[r''_x, r'''_x], [r''_y, r'''_y]]"""
+        return np.column_stack([self.acc, self.jerk])
 
 
 def main(args=None) -> int:

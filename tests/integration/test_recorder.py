@@ -1,0 +1,191 @@
+"""The run recorder: an MCAP file written by a run opens with the `mcap` reader and
+holds every topic of the run.
+
+A two-vehicle team (sim_bridge on tests/data/pair.yaml in real time, the level-1
+and level-2 stacks for uav1 and uav2, mission planning on pair_mission.yaml) runs
+with /sim/recorder recording every topic. The topics the probe's graph shows with a
+publisher during the run (except ones only the probe publishes, and hidden ones,
+which the recorder leaves out by default as `ros2 bag record` does) must all be in
+the file with messages; every message decodes with mcap_ros2, a few decode to the
+values the nodes publish, and the publishers' sequence numbers show what was lost.
+/rosout and /parameter_events are recorded too (nothing is excluded by default);
+the probe changes one of its parameters during the run so that /parameter_events
+has traffic after every subscription is up.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+SIM = ("-p", "use_sim_time:=true")
+VEHICLES = ("uav1", "uav2")
+
+
+def _graph_topics(probe) -> dict[str, str]:
+    """Topics with at least one publisher other than the probe itself: {name: type}."""
+    me = probe.node.get_name()
+    out = {}
+    for name, types in probe.node.get_topic_names_and_types():
+        if any(part.startswith("_") for part in name.split("/")):  # hidden: not recorded by default
+            continue
+        pubs = [
+            i for i in probe.node.get_publishers_info_by_topic(name) if (i.node_name, i.node_namespace) != (me, "/")
+        ]
+        if pubs:
+            out[name] = types[0]
+    return out
+
+
+def _start_team(launcher) -> None:
+    launcher.run(
+        "uav_sim_bridge",
+        "sim_bridge",
+        "-p",
+        f"scenario_file:={DATA / 'pair.yaml'}",
+        "-p",
+        "real_time_factor:=1.0",
+        name="sim",
+    )
+    vehicles = ",".join(VEHICLES)
+    launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", vehicles), name="level1_stack")
+    launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", vehicles), name="level2_stack")
+    launcher.run(
+        "uav_level3_planning",
+        "mission_planning_agent",
+        *SIM,
+        "-p",
+        f"mission_file:={DATA / 'pair_mission.yaml'}",
+        name="l3",
+    )
+
+
+def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from uav_team_common import names
+    from uav_team_msgs.msg import GuidanceCommand, TaskStatus
+
+    out = tmp_path / "run" / "team.mcap"
+    rec = launcher.run(
+        "uav_sim_bridge", "recorder", *SIM, "-p", f"output:={out}", "-p", "discovery_period:=0.5", name="recorder"
+    )
+    probe.wait_for_nodes({"/sim/recorder"}, timeout=60.0)  # first, so it sees the team from its start
+    _start_team(launcher)
+
+    # The data path flows on both vehicles: mission -> spec -> formation -> avoidance.
+    for v in VEHICLES:
+        probe.wait_for_message(
+            TaskStatus,
+            names.vehicle_topic(v, names.MISSION_STATUS),
+            names.COMMAND_QOS,
+            timeout=90.0,
+            where=lambda m: m.current_order == "follow_guidance",
+        )
+        probe.wait_for_message(
+            GuidanceCommand, names.vehicle_topic(v, names.GUIDANCE_COMMAND), names.COMMAND_QOS, timeout=30.0
+        )
+
+    # Every topic the graph shows during the run, and the recorder subscribed to each of them.
+    seen: dict[str, str] = {}
+    deadline = time.monotonic() + 6.0
+    while time.monotonic() < deadline:
+        seen.update(_graph_topics(probe))
+        probe.spin_for(0.5)
+
+    def unsubscribed() -> set[str]:
+        seen.update(_graph_topics(probe))
+        return set(seen) - set(probe.endpoints("/sim/recorder")[1])
+
+    probe.spin_until(lambda: not unsubscribed(), timeout=30.0, what="the recorder subscribing to every topic")
+    probe.node.declare_parameter(f"recorder_test_{time.monotonic_ns()}", 1)  # traffic on /parameter_events
+    probe.spin_for(3.0)  # every periodic topic (slowest: bearings, mission status at 1 Hz) publishes again
+    assert not rec.output().count("Traceback"), rec.output()
+
+    rec.stop()  # SIGTERM, as the launcher stops every node
+    assert rec.proc.returncode == 0, rec.output()
+    assert "wrote" in rec.output(), rec.output()
+
+    # --- the file ---------------------------------------------------------------------
+    with out.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None, "no summary: the file was not closed cleanly"
+        stats = summary.statistics
+        channels = {c.topic: c for c in summary.channels.values()}
+        counts = {c.topic: stats.channel_message_counts.get(c.id, 0) for c in summary.channels.values()}
+
+        missing = sorted(t for t in seen if t not in channels)
+        empty = sorted(t for t in seen if counts.get(t, 0) == 0)
+        assert not missing and not empty, (
+            f"topics of the run missing from the file: {missing}, without messages: {empty}"
+        )
+        for topic, typ in seen.items():
+            ch = channels[topic]
+            schema = summary.schemas[ch.schema_id]
+            assert (schema.name, schema.encoding, ch.message_encoding) == (typ, "ros2msg", "cdr"), topic
+            assert ch.metadata.get("offered_qos_profiles", "").startswith("- history:"), topic
+
+        first: dict[str, object] = {}
+        times = defaultdict(list)  # topic -> [(log_time, publish_time)]
+        seqs = defaultdict(list)
+        n = 0
+        for _, ch, msg, dec in reader.iter_decoded_messages():  # every message decodes
+            n += 1
+            first.setdefault(ch.topic, dec)
+            times[ch.topic].append((msg.log_time, msg.publish_time))
+            seqs[ch.topic].append(msg.sequence)
+        assert n == stats.message_count
+
+    # --- values -----------------------------------------------------------------------
+    for v in VEHICLES:
+        state = first[f"/{v}/state"]
+        assert state.vehicle_id == v and state.header.frame_id == "map"
+        assert first[f"/{v}/sim/odom"].child_frame_id == f"{v}/base_link"
+        assert first[f"/{v}/mission/task"].vehicle_id == v
+        assert first[f"/{v}/formation/spec"].law == "bearing_circular"
+        # publish_time is the header stamp; log_time the receive time, both on sim time.
+        lt, pt = times[f"/{v}/state"][-1]
+        assert pt > 0 and abs(lt - pt) < 2e9, (lt, pt)
+    assert first["/team/plan"].plan_id == "pair_orbit"
+    assert {ta.vehicle_id for ta in first["/team/plan"].assignments} == set(VEHICLES)
+    clock_ns = [lt for lt, _ in times["/clock"]]
+    assert clock_ns == sorted(clock_ns)
+
+    # --- what was recorded, and what was lost (publisher sequence numbers) --------------
+    single = {t for t in seen if len(probe.node.get_publishers_info_by_topic(t)) == 1}
+    rows, poor = [], []
+    for topic in sorted(seen):
+        s = seqs[topic]
+        line = f"{topic:32s} {counts[topic]:6d}"
+        if topic in single and s and min(s) > 0:
+            span = max(s) - min(s) + 1
+            lost = span - len(set(s))
+            line += f"  seq {min(s)}..{max(s)}  lost after first {lost} ({100.0 * lost / span:.1f} %)"
+            if span >= 20 and lost > 0.1 * span:
+                poor.append(topic)
+        rows.append(line)
+    span_s = (stats.message_end_time - stats.message_start_time) * 1e-9
+    print(f"\nrecorded {stats.message_count} messages on {len(channels)} topics over {span_s:.1f} s (log time)")
+    print("\n".join(rows))
+    assert not poor, f"more than 10 % of the messages lost on {poor}:\n" + "\n".join(rows)
+
+
+@pytest.mark.parametrize("case", ["no output", "existing file"])
+def test_recorder_refuses_to_start_without_a_new_output_file(launcher, tmp_path, case):
+    args: tuple[str, ...] = ()
+    if case == "existing file":
+        f = tmp_path / "old.mcap"
+        f.write_bytes(b"keep me")
+        args = ("-p", f"output:={f}")
+    p = launcher.run("uav_sim_bridge", "recorder", *args, name="recorder")
+    assert p.wait(timeout=60.0) == 2, p.output()
+    assert "output" in p.output() or "exists" in p.output(), p.output()
+    if case == "existing file":
+        assert f.read_bytes() == b"keep me"
