@@ -3,5 +3,6 @@
 # Use: ros2 run uav_level2_formation formation_control_agent --ros-args --params-file <this file>
 /**:
   ros__parameters:
-    rate: 10.0  # Rate of the formation law [Hz], range [0.1, 100.0]
+    rate: 10.0  # Rate of the formation law (consensus runs at its spec's dt) [Hz], range [0.1, 100.0]
     bearing_timeout: 3.0  # Bearings older than this are stale: no command is sent [s], range [0.1, 60.0]
+    neighbor_timeout: 1.0  # A neighbour table older than this is stale [s], range [0.05, 60.0]
