@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Start a simulated team: sim_bridge + the level-1/2 stacks for every vehicle of
-# the scenario + level-3 mission planning, all with `ros2 run`, and wait until
+# Start a simulated team: sim_bridge + network_emulator + the level-1/2 stacks for
+# every vehicle of the scenario + level-3 mission planning, all with `ros2 run`, and wait until
 # the simulator ends (its scenario duration) or Ctrl-C. Every process gets its
 # own process group and is stopped with SIGTERM when this script ends.
 #
@@ -61,6 +61,8 @@ start() {  # name, command...
   PIDS+=("$!")
 }
 SIM=(-p use_sim_time:=true)
+VLIST="[$VEHICLES]"
+start network ros2 run uav_sim_bridge network_emulator --ros-args "${SIM[@]}" -p vehicles:="$VLIST"
 start level1 ros2 run uav_level1_vehicle level1_stack --vehicles "$VEHICLES" --ros-args "${SIM[@]}"
 start level2 ros2 run uav_level2_formation level2_stack --vehicles "$VEHICLES" --ros-args "${SIM[@]}"
 start level3 ros2 run uav_level3_planning mission_planning_agent --ros-args "${SIM[@]}" -p mission_file:="$MISSION"
