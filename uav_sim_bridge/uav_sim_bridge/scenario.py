@@ -15,7 +15,7 @@ from pathlib import Path
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
 #: Vehicle models the simulator can fly (issue 3 adds more).
-VEHICLE_MODELS = ("zagi_mav", "unicycle")
+VEHICLE_MODELS = ("zagi_mav", "f450", "unicycle")
 _ID = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
@@ -107,7 +107,10 @@ def load_scenario(file: str | Path) -> Scenario:
         model = v.str("model", choices=VEHICLE_MODELS)
         pos = v.vector("position", 3, unit="m ENU")
         yaw = _yaw(v)
-        airspeed = v.float("airspeed", min=0.0, max=100.0, unit="m/s")
+        if model == "f450":  # a multirotor may start hovering (or on the ground at z = 0)
+            airspeed = v.float("airspeed", 0.0, min=0.0, max=100.0, unit="m/s")
+        else:
+            airspeed = v.float("airspeed", min=0.1, max=100.0, unit="m/s")
         v.done()
         vehicles.append(VehicleSpec(vid, model, pos, yaw, airspeed))
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
 from uav_sim_bridge.models.kinematic_vehicles import UnicycleVehicle
+from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorVehicle
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import VEHICLE_MODELS, Scenario, VehicleSpec
 
@@ -114,6 +115,12 @@ class TeamSimulator:
         dt = 1.0 / self.physics_rate
         if v.model == "unicycle":
             return UnicycleVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, v.airspeed, dt, tuple(self.wind))
+        if v.model == "f450":
+            mr = JSBSimMultirotor(
+                dt=dt, origin=(o.lat, o.lon, o.alt), x=v.position[0], y=v.position[1], z=v.position[2],
+                yaw=v.yaw, on_ground=v.position[2] <= 0.5, wind_enu=tuple(self.wind),
+            )  # fmt: skip
+            return MultirotorVehicle(mr, autopilot_rate_hz=self.autopilot_rate)
         ac = JSBSimAircraft(
             model=v.model,
             models_dir=self.models_dir,
@@ -174,6 +181,6 @@ def setpoint_is_valid(cmd: HeadingAltSpeedCommand) -> str:
     bad = [k for k, v in vals.items() if not math.isfinite(v)]
     if bad:
         return f"non-finite {', '.join(bad)}"
-    if cmd.airspeed <= 0:
-        return f"airspeed {cmd.airspeed} m/s is not positive"
+    if cmd.airspeed < 0:
+        return f"airspeed {cmd.airspeed} m/s is negative"
     return ""

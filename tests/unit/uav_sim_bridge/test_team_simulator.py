@@ -68,4 +68,19 @@ def test_targets_move_with_constant_velocity_and_bad_setpoints_are_named():
     (t1,) = sim.targets()
     assert t1.position == pytest.approx([2.0, 0.0, 0.0])
     assert "non-finite yaw" in setpoint_is_valid(HeadingAltSpeedCommand(math.nan, 0.0, 100.0, 15.0))
-    assert "not positive" in setpoint_is_valid(HeadingAltSpeedCommand(0.0, 0.0, 100.0, -1.0))
+    assert "negative" in setpoint_is_valid(HeadingAltSpeedCommand(0.0, 0.0, 100.0, -1.0))
+
+
+def test_multirotor_in_a_mixed_team_flies_the_heading_speed_setpoint():
+    sim = TeamSimulator(
+        scenario(
+            VehicleSpec("mav", "zagi_mav", (0.0, 0.0, 100.0), 0.0, 15.0),
+            VehicleSpec("quad", "f450", (50.0, 0.0, 30.0), 0.0, 0.0),
+        )
+    )
+    sim.set_command("quad", HeadingAltSpeedCommand(yaw=math.pi / 2, yaw_rate=0.0, altitude=40.0, airspeed=5.0))
+    for _ in range(int(15 * sim.physics_rate)):
+        sim.step()
+    q = sim.states()["quad"]
+    assert q.velocity[:2] == pytest.approx([0.0, 5.0], abs=0.3)  # 5 m/s north
+    assert q.position[2] == pytest.approx(40.0, abs=1.0)
