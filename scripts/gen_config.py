@@ -22,7 +22,12 @@ REPO = Path(__file__).resolve().parents[1]
 AGENTS = {
     "uav_sim_bridge": ["sim_bridge", "network_emulator", "recorder"],
     "uav_level1_vehicle": ["sensing_agent", "vehicle_control_agent", "communication_agent"],
-    "uav_level2_formation": ["formation_control_agent", "obstacle_avoidance_agent", "local_mission_planning_agent"],
+    "uav_level2_formation": [
+        "formation_control_agent",
+        "obstacle_avoidance_agent",
+        "local_mission_planning_agent",
+        "fdi_agent",
+    ],
     "uav_level3_planning": ["mission_planning_agent"],
 }
 

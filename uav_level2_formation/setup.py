@@ -35,6 +35,7 @@ setup(
             "formation_control_agent = uav_level2_formation.nodes.formation_control_agent:main",
             "obstacle_avoidance_agent = uav_level2_formation.nodes.obstacle_avoidance_agent:main",
             "local_mission_planning_agent = uav_level2_formation.nodes.local_mission_planning_agent:main",
+            "fdi_agent = uav_level2_formation.nodes.fdi_agent:main",
             "level2_stack = uav_level2_formation.nodes.level2_stack:main",
         ],
     },

@@ -23,8 +23,8 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     from uav_level3_planning.core.circular_metrics import circular_metrics
     from uav_level3_planning.core.mission import load_mission
     from uav_sim_bridge.scenario import load_scenario
-    from uav_team_common.names import SENSOR_QOS, SIM_GROUND_TRUTH
-    from uav_team_msgs.msg import TrackArray
+    from uav_team_common.names import EVENT_QOS, FDI_FAULTS, SENSOR_QOS, SIM_GROUND_TRUTH, vehicle_topic
+    from uav_team_msgs.msg import FaultReport, TrackArray
 
     scenario = load_scenario(SCENARIO)
     f = load_mission(MISSION).tasks[0].formation
@@ -33,6 +33,7 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     vehicles = ",".join(ids)
     sim_time = ("-p", "use_sim_time:=true")
     truth = probe.subscribe(TrackArray, SIM_GROUND_TRUTH, SENSOR_QOS)
+    alarms = [probe.subscribe(FaultReport, vehicle_topic(v, FDI_FAULTS), EVENT_QOS) for v in ids]
     launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", vehicles), name="level1")
     launcher.run("uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", vehicles), name="level2")
     launcher.run(
@@ -66,3 +67,5 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     assert radius_err.max() <= 0.10, report
     assert np.abs(gaps - 72.0).max() <= 7.2, report
     assert m.min_separation > 0.2 * r_pred, report
+    # A nominal run with sensor noise raises no fault alarm (FDI runs in level2_stack).
+    assert not any(alarms), [f"{a.vehicle_id}: {a.description}" for box in alarms for a in box]

@@ -48,7 +48,19 @@ VEHICLE_NODES = {
         {"formation/spec": "uav_team_msgs/msg/FormationSpec", "mission/status": "uav_team_msgs/msg/TaskStatus"},
         {"mission/task": "uav_team_msgs/msg/TaskAssignment"},
     ),
+    "communication_agent": (
+        {
+            "/team/comm/broadcast": "uav_team_msgs/msg/TeamBroadcast",
+            "comm/neighbors": "uav_team_msgs/msg/NeighborTable",
+        },
+        {"state": "uav_team_msgs/msg/VehicleState", "comm/rx": "uav_team_msgs/msg/TeamBroadcast"},
+    ),
+    "fdi_agent": (
+        {"fdi/faults": "uav_team_msgs/msg/FaultReport", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"},
+        {"state": "uav_team_msgs/msg/VehicleState", "autopilot/status": "uav_team_msgs/msg/AutopilotStatus"},
+    ),
 }
+LEVEL1 = ("sensing_agent", "vehicle_control_agent", "communication_agent")
 
 
 def _abs(ns: str, topic: str) -> str:
@@ -78,7 +90,7 @@ def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
         name="sim",
     )
     for exe in VEHICLE_NODES:
-        pkg = "uav_level1_vehicle" if exe in ("sensing_agent", "vehicle_control_agent") else "uav_level2_formation"
+        pkg = "uav_level1_vehicle" if exe in LEVEL1 else "uav_level2_formation"
         launcher.run(pkg, exe, "-r", "__ns:=/uav1", *SIM, name=f"uav1-{exe}")
     launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", "uav2"), name="level1_stack")
     launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", "uav2"), name="level2_stack")

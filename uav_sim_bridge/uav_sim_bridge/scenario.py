@@ -43,6 +43,20 @@ class TargetSpec:
 
 
 @dataclass(frozen=True)
+class FaultEvent:
+    """A fault scheduled in the scenario (the same faults /sim/inject_fault starts)."""
+
+    t: float  # s of simulated time
+    vehicle: str
+    fault: str  # engine_out, surface_stuck, heartbeat_loss
+    magnitude: float = 0.0
+    duration: float = 0.0  # s, 0 = permanent
+
+
+SCHEDULED_FAULTS = ("engine_out", "surface_stuck", "heartbeat_loss")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     file: str
@@ -53,6 +67,7 @@ class Scenario:
     targets: tuple[TargetSpec, ...] = ()
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
     description: str = ""
+    events: tuple[FaultEvent, ...] = ()
     extra: dict = field(default_factory=dict)
 
     def vehicle_ids(self) -> list[str]:
@@ -121,6 +136,20 @@ def load_scenario(file: str | Path) -> Scenario:
         vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
         t.done()
         targets.append(TargetSpec(tid, pos, vel))
+    vids = {v.id for v in vehicles}
+    events = []
+    for e in root.sections("events", []):
+        ev = FaultEvent(
+            t=e.float("t", min=0.0, unit="s"),
+            vehicle=e.str("vehicle"),
+            fault=e.str("fault", choices=SCHEDULED_FAULTS),
+            magnitude=e.float("magnitude", 0.0),
+            duration=e.float("duration", 0.0, min=0.0, unit="s"),
+        )
+        if ev.vehicle not in vids:
+            raise e.error("vehicle", f"unknown vehicle {ev.vehicle!r} (scenario vehicles: {sorted(vids)})")
+        e.done()
+        events.append(ev)
     root.done()
     return Scenario(
         name=name,
@@ -132,11 +161,13 @@ def load_scenario(file: str | Path) -> Scenario:
         targets=tuple(targets),
         wind=wind,
         description=description,
+        events=tuple(sorted(events, key=lambda ev: ev.t)),
     )
 
 
 __all__ = [
     "ConfigError",
+    "FaultEvent",
     "GeodeticOrigin",
     "Scenario",
     "TargetSpec",

@@ -63,6 +63,22 @@ class Periodic:
         return False
 
 
+#: Faults the simulator injects (FaultReport names, lowercase). engine_out and
+#: surface_stuck act on the 6-DOF fixed wing's actuators; heartbeat_loss silences
+#: the vehicle's autopilot link (no status out, no setpoints in).
+FAULTS = ("engine_out", "surface_stuck", "heartbeat_loss")
+
+
+@dataclass
+class InjectedFault:
+    vehicle_id: str
+    fault: str
+    magnitude: float
+    onset: float  # s, sim time it took effect
+    end: float  # s, inf = permanent
+    cleared: bool = False
+
+
 @dataclass(frozen=True)
 class TargetState:
     id: str
@@ -89,6 +105,7 @@ class TeamSimulator:
         self.k = 0
         self.wind = np.array(scenario.wind, dtype=float)
         self.vehicles: dict[str, SimVehicle] = {}
+        self.faults: list[InjectedFault] = []
         self.models: dict[str, str] = {}
         for v in scenario.vehicles:
             self.add_vehicle(v)
@@ -151,6 +168,42 @@ class TeamSimulator:
         for v in self.vehicles.values():
             v.set_wind(tuple(w))
 
+    def inject_fault(self, vehicle_id: str, fault: str, magnitude: float = 0.0, duration: float = 0.0) -> InjectedFault:
+        """Start a fault now; it acts from the next physics step. Raises ValueError for bad requests."""
+        if vehicle_id not in self.vehicles:
+            raise ValueError(f"no vehicle {vehicle_id!r} (vehicles: {', '.join(self.vehicles) or 'none'})")
+        if fault not in FAULTS:
+            raise ValueError(f"unknown fault {fault!r} (simulated: {', '.join(FAULTS)})")
+        if not (math.isfinite(magnitude) and math.isfinite(duration) and duration >= 0):
+            raise ValueError(f"magnitude and duration must be finite, duration >= 0 (got {magnitude}, {duration})")
+        v = self.vehicles[vehicle_id]
+        if fault in ("engine_out", "surface_stuck") and not hasattr(v, "set_faults"):
+            raise ValueError(f"{fault} is not modelled for {self.models[vehicle_id]} vehicles")
+        if fault == "surface_stuck" and abs(magnitude) > 1.0:
+            raise ValueError(f"surface_stuck magnitude is a normalised aileron position in [-1, 1], got {magnitude}")
+        f = InjectedFault(vehicle_id, fault, magnitude, self.t, self.t + duration if duration > 0 else math.inf)
+        self.faults.append(f)
+        self._apply_faults(vehicle_id)
+        return f
+
+    def active_faults(self, vehicle_id: str) -> list[InjectedFault]:
+        return [f for f in self.faults if f.vehicle_id == vehicle_id and f.onset <= self.t < f.end]
+
+    def _apply_faults(self, vehicle_id: str) -> None:
+        v = self.vehicles.get(vehicle_id)
+        if v is None or not hasattr(v, "set_faults"):
+            return
+        active = {f.fault: f for f in self.active_faults(vehicle_id)}
+        stuck = active["surface_stuck"].magnitude if "surface_stuck" in active else None
+        v.set_faults(engine_out="engine_out" in active, stuck_aileron=stuck)
+
+    def _expire_faults(self) -> list[InjectedFault]:
+        ended = [f for f in self.faults if f.end <= self.t and not f.cleared]
+        for f in ended:
+            f.cleared = True
+            self._apply_faults(f.vehicle_id)
+        return ended
+
     @property
     def t(self) -> float:
         """Simulation time, s (exact multiple of the physics step)."""
@@ -162,10 +215,12 @@ class TeamSimulator:
     def command(self, vehicle_id: str) -> HeadingAltSpeedCommand:
         return self.vehicles[vehicle_id].command
 
-    def step(self) -> None:
+    def step(self) -> list[InjectedFault]:
+        """Advance one physics step; returns the faults that ended at this step."""
         for v in self.vehicles.values():
             v.step()
         self.k += 1
+        return self._expire_faults() if self.faults else []
 
     def states(self) -> dict[str, AircraftState]:
         return {vid: v.state() for vid, v in self.vehicles.items()}

@@ -40,6 +40,13 @@ LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
 )
+#: Discrete events (injected faults): reliable, keep the last 50 for late joiners.
+EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+)
 #: /clock: reliable would stall a lockstep simulator on a slow subscriber.
 CLOCK_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -77,6 +84,7 @@ TEAM_QOS = "/team/qos"  # uav_team_msgs/LinkQualityArray, COMMAND_QOS
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, COMMAND_QOS
 TEAM_MARKERS = "/team/markers"  # visualization_msgs/MarkerArray, COMMAND_QOS
 SIM_GROUND_TRUTH = "/sim/ground_truth"  # uav_team_msgs/TrackArray, SENSOR_QOS
+SIM_FAULTS = "/sim/faults"  # uav_team_msgs/FaultReport: ground truth of injected faults, EVENT_QOS
 
 SUBMIT_MISSION_SRV = "/team/submit_mission"
 APPROVE_PLAN_SRV = "/team/approve_plan"

@@ -84,3 +84,37 @@ def test_multirotor_in_a_mixed_team_flies_the_heading_speed_setpoint():
     q = sim.states()["quad"]
     assert q.velocity[:2] == pytest.approx([0.0, 5.0], abs=0.3)  # 5 m/s north
     assert q.position[2] == pytest.approx(40.0, abs=1.0)
+
+
+def test_engine_out_and_stuck_aileron_act_from_the_next_physics_step():
+    sim = TeamSimulator(scenario(VehicleSpec("a", "zagi_mav", (0.0, 0.0, 100.0), 0.0, 15.0)))
+    for _ in range(60):
+        sim.step()
+    v = sim.vehicles["a"]
+    f = sim.inject_fault("a", "engine_out")
+    assert f.onset == pytest.approx(sim.t)
+    sim.step()
+    assert v.aircraft.last_command.throttle == 0.0  # no thrust from the first step after injection
+    assert sim.active_faults("a")[0].fault == "engine_out"
+    speeds = []
+    for _ in range(int(3 * sim.physics_rate)):
+        sim.step()
+        speeds.append(sim.states()["a"].airspeed)
+    assert v.throttle > 0.9  # the autopilot asks for full throttle in vain
+    sim.inject_fault("a", "surface_stuck", magnitude=0.3, duration=0.5)
+    sim.step()
+    assert v.aircraft.last_command.aileron == pytest.approx(0.3)
+    for _ in range(int(0.6 * sim.physics_rate)):
+        sim.step()
+    assert [x.fault for x in sim.active_faults("a")] == ["engine_out"]  # the stuck aileron cleared
+
+
+def test_fault_requests_are_checked():
+    sim = TeamSimulator(scenario(VehicleSpec("u", "unicycle", (0.0, 0.0, 100.0), 0.0, 15.0)))
+    with pytest.raises(ValueError, match="no vehicle 'x'"):
+        sim.inject_fault("x", "engine_out")
+    with pytest.raises(ValueError, match="unknown fault"):
+        sim.inject_fault("u", "meteor")
+    with pytest.raises(ValueError, match="not modelled for unicycle"):
+        sim.inject_fault("u", "engine_out")
+    assert sim.inject_fault("u", "heartbeat_loss").fault == "heartbeat_loss"

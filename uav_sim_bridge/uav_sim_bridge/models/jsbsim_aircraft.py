@@ -506,8 +506,8 @@ class FixedWingVehicle:
 
     @property
     def throttle(self) -> float:
-        """Current throttle command, [0, 1]."""
-        return float(self._aircraft.last_command.throttle)
+        """Throttle the autopilot commands, [0, 1] (an engine-out fault zeroes what reaches the engine)."""
+        return float(getattr(self, "_commanded_throttle", self._aircraft.last_command.throttle))
 
     def step(self) -> None:
         """Run the autopilot if it is due, then advance the physics one step."""
@@ -515,12 +515,31 @@ class FixedWingVehicle:
         if t >= self._t0 + self._count * self._period - 1e-9:
             dt = self._period if self._last_run is None else t - self._last_run
             surface = self._autopilot.update(self._aircraft.state(), self._command, dt)
-            self._aircraft.apply(surface)
+            self._commanded_throttle = surface.throttle  # what the autopilot asks, before any fault
+            self._aircraft.apply(self._with_faults(surface))
             self._last_run = t
             # Next due time; skip due times already passed (physics slower
             # than the autopilot).
             self._count = max(self._count + 1, math.floor((t - self._t0) / self._period + 1e-9) + 1)
         self._aircraft.step()
+
+    def set_faults(self, engine_out: bool = False, stuck_aileron: float | None = None) -> None:
+        """Injected actuator faults: engine out (no thrust), aileron stuck at a normalised position.
+
+        Applied to the surface command of every autopilot run from now on, and
+        to the current command at once (visible at the next physics step).
+        """
+        self._engine_out = engine_out
+        self._stuck_aileron = stuck_aileron
+        self._aircraft.apply(self._with_faults(self._aircraft.last_command))
+
+    def _with_faults(self, c: SurfaceCommand) -> SurfaceCommand:
+        if getattr(self, "_engine_out", False):
+            c = SurfaceCommand(c.aileron, c.elevator, c.rudder, 0.0)
+        stuck = getattr(self, "_stuck_aileron", None)
+        if stuck is not None:
+            c = SurfaceCommand(stuck, c.elevator, c.rudder, c.throttle)
+        return c
 
     def run_for(self, duration: float) -> None:
         """Step until ``duration`` seconds of simulation time have elapsed."""

@@ -37,10 +37,16 @@ from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import ConfigError, VehicleSpec, check_vehicle_id, load_scenario
 from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
 from uav_team_common.params import Param, declare
-from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, Track, TrackArray
-from uav_team_msgs.srv import RemoveVehicle, SetWind, SpawnVehicle
+from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
+from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
 
 CLASS_TARGET, CLASS_VEHICLE = 1, 3
+FAULT_CODES = {
+    "engine_out": FaultReport.FAULT_ENGINE_OUT,
+    "surface_stuck": FaultReport.FAULT_SURFACE_STUCK,
+    "heartbeat_loss": FaultReport.FAULT_HEARTBEAT_LOSS,
+}
+FAULT_NAMES = {code: name for name, code in FAULT_CODES.items()}
 
 PARAMS = (
     Param("scenario_file", "", "Scenario YAML (absolute, or relative to share/uav_sim_bridge/scenarios)"),
@@ -134,6 +140,9 @@ class SimBridge(Node):
         self.create_service(SpawnVehicle, names.SPAWN_VEHICLE_SRV, self._on_spawn)
         self.create_service(RemoveVehicle, names.REMOVE_VEHICLE_SRV, self._on_remove)
         self.create_service(SetWind, names.SET_WIND_SRV, self._on_set_wind)
+        self.create_service(InjectFault, names.INJECT_FAULT_SRV, self._on_inject_fault)
+        self.pub_faults = self.create_publisher(FaultReport, names.SIM_FAULTS, names.EVENT_QOS)
+        self.pending_events = list(self.scenario.events)
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
         self.get_logger().info(
             f"scenario '{self.scenario.name}' ({self.scenario.file}): {len(self.ids)} vehicles {self.ids}, "
@@ -217,6 +226,50 @@ class SimBridge(Node):
         self.get_logger().info(res.message)
         return res
 
+    def _start_fault(self, vid: str, fault: str, magnitude: float, duration: float) -> str:
+        f = self.sim.inject_fault(vid, fault, magnitude, duration)
+        self._report_fault(f, active=True)
+        until = "permanent" if math.isinf(f.end) else f"until t={f.end:.2f} s"
+        msg = f"{fault} on {vid} from t={f.onset:.4f} s ({until}, magnitude {magnitude:g})"
+        self.get_logger().warn(f"fault injected: {msg}")
+        return msg
+
+    def _report_fault(self, f, active: bool) -> None:
+        """Ground truth of an injected fault on /sim/faults (not a detection: FDI's job)."""
+        m = FaultReport(
+            vehicle_id=f.vehicle_id, fault=FAULT_CODES[f.fault], severity=FaultReport.SEVERITY_CRITICAL, active=active
+        )
+        m.header.stamp = _stamp(self.sim.t)
+        m.onset_time = float(f.onset)
+        m.residual = float(f.magnitude)
+        m.description = f"injected by the simulator ({'started' if active else 'ended'})"
+        self.pub_faults.publish(m)
+
+    def _on_inject_fault(self, req: InjectFault.Request, res: InjectFault.Response) -> InjectFault.Response:
+        name = FAULT_NAMES.get(req.fault)
+        try:
+            if name is None:
+                raise ValueError(
+                    f"fault code {req.fault} is not simulated yet (simulated: "
+                    + ", ".join(f"{c}={n}" for c, n in sorted(FAULT_NAMES.items()))
+                    + "; GPS, sensor-noise and comm faults need the GPS / link models of a later issue)"
+                )
+            res.message = self._start_fault(req.vehicle_id, name, req.magnitude, req.duration)
+            res.success = True
+        except ValueError as exc:
+            res.success, res.message = False, f"fault refused: {exc}"
+            self.get_logger().warn(res.message)
+        return res
+
+    def _heartbeat_lost(self, vid: str) -> bool:
+        return any(f.fault == "heartbeat_loss" for f in self.sim.active_faults(vid))
+
+    def _run_events(self) -> None:
+        while self.pending_events and self.pending_events[0].t <= self.sim.t + 1e-9:
+            e = self.pending_events.pop(0)
+            if e.vehicle in self.sim.vehicles:
+                self._start_fault(e.vehicle, e.fault, e.magnitude, e.duration)
+
     # -- inputs -------------------------------------------------------------------
     def _on_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
         if vid not in self.sim.vehicles:
@@ -224,6 +277,8 @@ class SimBridge(Node):
         t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         self.answered[vid] = max(self.answered[vid], t)
         self.lockstep_members.add(vid)
+        if self._heartbeat_lost(vid):
+            return  # the link to this autopilot is down: nothing arrives
         if m.mode == AutopilotSetpoint.MODE_HOLD:
             self.last_setpoint[vid] = self.sim.t
             return  # keep flying the current command
@@ -281,7 +336,8 @@ class SimBridge(Node):
                 self.pub_odom[vid].publish(self._odom(vid, s, stamp))
         if due["status"]:
             for vid in self.ids:
-                self.pub_status[vid].publish(self._status(vid, t, stamp))
+                if not self._heartbeat_lost(vid):
+                    self.pub_status[vid].publish(self._status(vid, t, stamp))
         if due["truth"]:
             self.pub_truth.publish(self._truth(states, stamp))
             if self.p["record_dir"]:
@@ -309,6 +365,7 @@ class SimBridge(Node):
         m.battery_fraction = float("nan")
         m.fuel_fraction = float("nan")
         m.throttle = self.sim.vehicles[vid].throttle
+        m.active_faults = [FAULT_CODES[f.fault] for f in self.sim.active_faults(vid)]
         return m
 
     def _truth(self, states: dict[str, AircraftState], stamp) -> TrackArray:
@@ -397,7 +454,10 @@ class SimBridge(Node):
                     f"(real-time factor {self.sim.t / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out"
                 )
                 return
-            self.sim.step()
+            for f in self.sim.step():
+                self._report_fault(f, active=False)
+            if self.pending_events:
+                self._run_events()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
             self._publish(force_clock=tick)
             if tick:

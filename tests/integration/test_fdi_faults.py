@@ -1,0 +1,100 @@
+"""Injected faults are detected by fdi_agent and the vehicle reconfigures (6-DOF, full stack)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+SIM = ("-p", "use_sim_time:=true")
+
+
+def _call(probe, srv_type, name, req, timeout=30.0):
+    cli = probe.node.create_client(srv_type, name)
+    probe.spin_until(cli.service_is_ready, timeout, f"service {name}")
+    fut = cli.call_async(req)
+    probe.spin_until(fut.done, timeout, f"the answer of {name}")
+    return fut.result()
+
+
+def _t(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguration(launcher, probe):
+    from uav_team_common import names
+    from uav_team_msgs.msg import FaultReport, TaskStatus
+    from uav_team_msgs.srv import InjectFault
+
+    launcher.run(
+        "uav_sim_bridge",
+        "sim_bridge",
+        "-p",
+        f"scenario_file:={DATA / 'pair.yaml'}",
+        "-p",
+        "real_time_factor:=1.0",
+        name="sim",
+    )
+    launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", "uav1,uav2"), name="level1")
+    launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", "uav1,uav2"), name="level2")
+    launcher.run(
+        "uav_level3_planning",
+        "mission_planning_agent",
+        *SIM,
+        "-p",
+        f"mission_file:={DATA / 'pair_mission.yaml'}",
+        name="l3",
+    )
+    detected = {
+        v: probe.subscribe(FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), names.EVENT_QOS)
+        for v in ("uav1", "uav2")
+    }
+    truth = probe.subscribe(FaultReport, names.SIM_FAULTS, names.EVENT_QOS)
+    probe.wait_for_message(
+        TaskStatus, names.vehicle_topic("uav1", names.MISSION_STATUS), names.COMMAND_QOS, timeout=60.0,
+        where=lambda m: m.current_order == "follow_guidance",
+    )  # fmt: skip
+    probe.spin_for(5.0)  # nominal flight with sensor noise: no alarm may be raised
+    assert not detected["uav1"] and not detected["uav2"], [d.description for d in detected["uav1"] + detected["uav2"]]
+
+    res = _call(
+        probe,
+        InjectFault,
+        names.INJECT_FAULT_SRV,
+        InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_ENGINE_OUT),
+    )
+    assert res.success, res.message
+    probe.spin_until(
+        lambda: any(d.fault == FaultReport.FAULT_ENGINE_OUT and d.active for d in detected["uav1"]),
+        15.0,
+        "engine-out detection",
+    )
+    onset = next(f.onset_time for f in truth if f.vehicle_id == "uav1")
+    d = next(d for d in detected["uav1"] if d.fault == FaultReport.FAULT_ENGINE_OUT)
+    assert _t(d.header.stamp) - onset <= 2.0, (onset, _t(d.header.stamp), d.description)
+    assert d.action == FaultReport.ACTION_LEAVE_FORMATION and d.replan_requested
+    assert d.residual < d.threshold
+
+    res = _call(
+        probe,
+        InjectFault,
+        names.INJECT_FAULT_SRV,
+        InjectFault.Request(vehicle_id="uav2", fault=FaultReport.FAULT_HEARTBEAT_LOSS),
+    )
+    assert res.success, res.message
+    probe.spin_until(
+        lambda: any(d.fault == FaultReport.FAULT_HEARTBEAT_LOSS for d in detected["uav2"]),
+        15.0,
+        "heartbeat-loss detection",
+    )
+    onset = next(f.onset_time for f in truth if f.vehicle_id == "uav2")
+    hb = next(d for d in detected["uav2"] if d.fault == FaultReport.FAULT_HEARTBEAT_LOSS)
+    assert _t(hb.header.stamp) - onset <= 3.0, (onset, _t(hb.header.stamp), hb.description)
+    assert all(d.fault == FaultReport.FAULT_HEARTBEAT_LOSS for d in detected["uav2"])  # nothing else was flagged
+
+    bad = _call(
+        probe,
+        InjectFault,
+        names.INJECT_FAULT_SRV,
+        InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_GPS_BIAS),
+    )
+    assert not bad.success and "not simulated yet" in bad.message
