@@ -122,7 +122,10 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
         counts = {c.topic: stats.channel_message_counts.get(c.id, 0) for c in summary.channels.values()}
 
         missing = sorted(t for t in seen if t not in channels)
-        empty = sorted(t for t in seen if counts.get(t, 0) == 0)
+        # Event topics (fault reports) have publishers but no traffic in a nominal run: they must
+        # be in the file as channels; every other topic must also carry messages.
+        silent = {t for t, typ in seen.items() if typ == "uav_team_msgs/msg/FaultReport"}
+        empty = sorted(t for t in seen if counts.get(t, 0) == 0 and t not in silent)
         assert not missing and not empty, (
             f"topics of the run missing from the file: {missing}, without messages: {empty}"
         )

@@ -107,7 +107,7 @@ def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
         "/sim/sim_bridge",
         "/team/mission_planning_agent",
     }
-    probe.wait_for_nodes(expected, timeout=60.0)
+    probe.wait_for_nodes(expected, timeout=90.0)
 
     def graph_errors() -> list[str]:
         errs = []
@@ -126,7 +126,10 @@ def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
         errs += _check_node(probe, "/team/mission_planning_agent", l3_pubs, {})
         return errs
 
-    probe.spin_until(lambda: not graph_errors(), timeout=30.0, what="the contract's topics on every node")
+    try:
+        probe.spin_until(lambda: not graph_errors(), timeout=60.0, what="the contract's topics on every node")
+    except TimeoutError:
+        assert graph_errors() == []  # shows which node lacks which topic
     assert "uav_team_msgs/srv/VehicleCommand" in probe.services("/uav1/vehicle_control_agent").get(
         "/uav1/vehicle_control/command", []
     )

@@ -33,6 +33,7 @@ class VehicleSpec:
     position: tuple[float, float, float]  # m, ENU
     yaw: float  # rad, ENU (CCW from east)
     airspeed: float  # m/s
+    mavlink_port: int = 0  # UDP port of the vehicle's simulated MAVLink endpoint (0 = flown through ROS)
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,15 @@ def load_scenario(file: str | Path) -> Scenario:
             airspeed = v.float("airspeed", 0.0, min=0.0, max=100.0, unit="m/s")
         else:
             airspeed = v.float("airspeed", min=0.1, max=100.0, unit="m/s")
+        port = v.int("mavlink_port", 0, min=0)
+        if port and model != "f450":
+            raise v.error(
+                "mavlink_port", f"MAVLink endpoints are simulated for f450 multirotors only so far, not {model}"
+            )
+        if port and not 1024 <= port <= 65535:
+            raise v.error("mavlink_port", f"expected a UDP port in 1024..65535, got {port}")
         v.done()
-        vehicles.append(VehicleSpec(vid, model, pos, yaw, airspeed))
+        vehicles.append(VehicleSpec(vid, model, pos, yaw, airspeed, port))
 
     targets = []
     for t in root.sections("targets", []):

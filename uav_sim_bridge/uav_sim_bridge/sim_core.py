@@ -16,9 +16,10 @@ from typing import Protocol
 
 import numpy as np
 
+from uav_sim_bridge.mavlink_endpoint import VehicleIntent
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
 from uav_sim_bridge.models.kinematic_vehicles import UnicycleVehicle
-from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorVehicle
+from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorCommand, MultirotorVehicle
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import VEHICLE_MODELS, Scenario, VehicleSpec
 
@@ -228,6 +229,28 @@ class TeamSimulator:
     def targets(self) -> list[TargetState]:
         t = self.t
         return [TargetState(tid, p + v * t, v.copy()) for tid, (p, v) in self._targets0.items()]
+
+
+def mavlink_command(intent: VehicleIntent) -> MultirotorCommand:
+    """The multirotor autopilot command that carries out a MAVLink client's intent.
+
+    Disarmed: hold (which never arms). Otherwise the intent kinds map one to one:
+    takeoff, land, position (go to), velocity (fly), rtl (go to the RTL point;
+    the endpoint switches to landing there), hold.
+    """
+    yaw = intent.yaw if intent.yaw is not None else math.nan
+    if not intent.armed:
+        return MultirotorCommand.hold()
+    if intent.kind == "takeoff" and intent.altitude is not None:
+        return MultirotorCommand.takeoff(intent.altitude, yaw)
+    if intent.kind == "land":
+        return MultirotorCommand.land()
+    if intent.kind in ("position", "rtl") and intent.target_enu is not None:
+        return MultirotorCommand.goto(intent.target_enu, yaw)
+    if intent.kind == "velocity" and intent.velocity_enu is not None:
+        alt = intent.altitude if intent.altitude is not None else math.nan
+        return MultirotorCommand.fly(intent.velocity_enu, yaw, alt, intent.yaw_rate or 0.0)
+    return MultirotorCommand.hold(yaw)
 
 
 def setpoint_is_valid(cmd: HeadingAltSpeedCommand) -> str:

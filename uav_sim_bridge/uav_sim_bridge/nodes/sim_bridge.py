@@ -33,9 +33,10 @@ from rosgraph_msgs.msg import Clock
 
 from uav_sim_bridge import names
 from uav_sim_bridge.frames import quaternion_from_euler
+from uav_sim_bridge.mavlink_endpoint import MavlinkVehicleEndpoint
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import ConfigError, VehicleSpec, check_vehicle_id, load_scenario
-from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
+from uav_sim_bridge.sim_core import Periodic, TeamSimulator, mavlink_command, setpoint_is_valid
 from uav_team_common.params import Param, declare
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
 from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
@@ -141,6 +142,15 @@ class SimBridge(Node):
         self.create_service(RemoveVehicle, names.REMOVE_VEHICLE_SRV, self._on_remove)
         self.create_service(SetWind, names.SET_WIND_SRV, self._on_set_wind)
         self.create_service(InjectFault, names.INJECT_FAULT_SRV, self._on_inject_fault)
+        self.mavlink: dict[str, MavlinkVehicleEndpoint] = {}
+        o = self.scenario.origin
+        for i, v in enumerate(self.scenario.vehicles):
+            if v.mavlink_port:
+                self.mavlink[v.id] = MavlinkVehicleEndpoint(
+                    system_id=i + 1, port=v.mavlink_port, vehicle_type="multirotor", origin=(o.lat, o.lon, o.alt)
+                )
+                self.lockstep_members.discard(v.id)  # flown by its MAVLink client, not by ROS setpoints
+                self.get_logger().info(f"{v.id}: MAVLink endpoint on udp 127.0.0.1:{v.mavlink_port}, system id {i + 1}")
         self.pub_faults = self.create_publisher(FaultReport, names.SIM_FAULTS, names.EVENT_QOS)
         self.pending_events = list(self.scenario.events)
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
@@ -261,6 +271,19 @@ class SimBridge(Node):
             self.get_logger().warn(res.message)
         return res
 
+    def _serve_mavlink(self) -> None:
+        for vid, ep in self.mavlink.items():
+            v = self.sim.vehicles.get(vid)
+            if v is None:
+                continue
+            ep.update_state(v.state(), throttle=v.throttle)
+            if ep.poll(self.sim.t):
+                intent = ep.intent()
+                v.set_command(mavlink_command(intent))
+                self.get_logger().info(
+                    f"{vid}: MAVLink {intent.mode} {'armed' if intent.armed else 'disarmed'}: {intent.kind}"
+                )
+
     def _heartbeat_lost(self, vid: str) -> bool:
         return any(f.fault == "heartbeat_loss" for f in self.sim.active_faults(vid))
 
@@ -279,6 +302,9 @@ class SimBridge(Node):
         self.lockstep_members.add(vid)
         if self._heartbeat_lost(vid):
             return  # the link to this autopilot is down: nothing arrives
+        if vid in self.mavlink:
+            self._reject(vid, "this vehicle is flown by its MAVLink client")
+            return
         if m.mode == AutopilotSetpoint.MODE_HOLD:
             self.last_setpoint[vid] = self.sim.t
             return  # keep flying the current command
@@ -480,6 +506,8 @@ class SimBridge(Node):
                     ex.spin_once(timeout_sec=left)
             if self.sched["intake"].due(self.sim.k):  # take in setpoints at the control rate, not every step
                 ex.spin_once(timeout_sec=0)
+                if self.mavlink:
+                    self._serve_mavlink()
             now = time.monotonic()
             if now - t_wall_report > 10.0:
                 self.get_logger().info(f"t = {self.sim.t:.1f} s, real-time factor {self.sim.t / (now - wall0):.2f}")
@@ -502,6 +530,8 @@ def main(args=None) -> int:
         pass
     finally:
         node.write_record()
+        for ep in node.mavlink.values():
+            ep.close()
         node.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown()
