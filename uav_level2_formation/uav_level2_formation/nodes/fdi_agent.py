@@ -40,7 +40,9 @@ NAMES = {ENGINE_OUT: "engine_out", GPS_LOSS: "gps_loss", HEARTBEAT_LOSS: "heartb
 
 PARAMS = (
     Param("rate", 10.0, "Rate of the residual checks", "Hz", 0.5, 200.0),
-    Param("engine_throttle", 0.5, "Commanded throttle above which the engine must deliver (Zagi trim 0.57)", "", 0.05, 1.0),
+    Param(
+        "engine_throttle", 0.5, "Commanded throttle above which the engine must deliver (Zagi trim 0.57)", "", 0.05, 1.0
+    ),
     Param("engine_energy_rate", -5.0, "Energy-rate residual threshold at high throttle", "W/kg", -1000.0, 0.0),
     Param("engine_confirm", 0.5, "Time the engine residual must persist", "s", 0.01, 60.0),
     Param("heartbeat_timeout", 2.0, "Autopilot status silence that is a heartbeat loss", "s", 0.1, 60.0),
