@@ -28,7 +28,7 @@ AGENTS = {
         "local_mission_planning_agent",
         "fdi_agent",
     ],
-    "uav_level3_planning": ["mission_planning_agent"],
+    "uav_level3_planning": ["mission_planning_agent", "knowledge_fusion_agent"],
 }
 
 

@@ -33,6 +33,7 @@ setup(
     entry_points={
         "console_scripts": [
             "mission_planning_agent = uav_level3_planning.nodes.mission_planning_agent:main",
+            "knowledge_fusion_agent = uav_level3_planning.nodes.knowledge_fusion_agent:main",
             "level3_stack = uav_level3_planning.nodes.level3_stack:main",
         ],
     },

@@ -4,11 +4,12 @@
 /**:
   ros__parameters:
     rate: 10.0  # Rate of the residual checks [Hz], range [0.5, 200.0]
-    engine_throttle: 0.5  # Commanded throttle above which the engine must deliver (Zagi trim 0.57), range [0.05, 1.0]
-    engine_energy_rate: -5.0  # Energy-rate residual threshold at high throttle [W/kg], range [-1000.0, 0.0]
-    engine_confirm: 0.5  # Time the engine residual must persist [s], range [0.01, 60.0]
-    heartbeat_timeout: 2.0  # Autopilot status silence that is a heartbeat loss [s], range [0.1, 60.0]
-    gps_timeout: 0.6  # State-estimate silence that is a GPS loss [s], range [0.05, 60.0]
+    throttle_trim: 0.57  # Throttle of level flight at cruise (engine model), range [0.0, 1.0]
+    excess_power_gain: 47.0  # Excess power per unit throttle above trim [W/kg], range [0.0, 10000.0]
+    engine_residual: -15.0  # Energy-residual threshold of an engine failure [W/kg], range [-10000.0, -0.001]
+    engine_confirm: 0.4  # Time the engine residual must persist [s], range [0.01, 60.0]
+    heartbeat_timeout: 2.5  # Autopilot status silence that is a heartbeat loss [s], range [0.1, 60.0]
+    gps_timeout: 2.0  # State-estimate silence that is a GPS loss [s], range [0.05, 60.0]
     action_engine_out: "leave_formation"  # Reconfiguration on engine out: none, degraded, leave_formation, return, land
     action_gps_loss: "leave_formation"  # Reconfiguration on GPS loss
     action_heartbeat_loss: "none"  # Reconfiguration on autopilot heartbeat loss (the autopilot's own failsafe acts)

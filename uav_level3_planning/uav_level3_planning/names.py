@@ -2,10 +2,14 @@
 
 from uav_team_common.names import (  # noqa: F401  (re-exported)
     APPROVE_PLAN_SRV,
+    BEARINGS,
     COMMAND_QOS,
     LATCHED_QOS,
     MISSION_STATUS,
     MISSION_TASK,
+    SENSOR_QOS,
+    STATE,
     TEAM_PLAN,
+    TEAM_TRACKS,
     vehicle_topic,
 )

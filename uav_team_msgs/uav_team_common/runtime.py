@@ -98,6 +98,16 @@ def run_agent(cls: NodeFactory, args: Sequence[str] | None = None) -> int:
     return 2 if nodes is None else _spin(nodes)
 
 
+def run_team(prog: str, classes: Sequence[NodeFactory], args: Sequence[str] | None = None) -> int:
+    """Main of a team-level stack: each class once (namespace /team), in one process."""
+    rclpy.init(args=args)
+    nodes = _create(list(classes), prog)
+    if nodes is None:
+        return 2
+    share_clock(nodes)
+    return _spin(nodes)
+
+
 def run_stack(prog: str, classes: Sequence[NodeFactory], args: Sequence[str] | None = None) -> int:
     """Main of a ``*_stack`` executable: every class, once per vehicle namespace."""
     argv = list(sys.argv if args is None else args)

@@ -38,21 +38,25 @@ def test_engine_out_is_detected_within_two_seconds():
     # engine out at t = 30: the autopilot saturates the throttle within 0.5 s, energy drains at about -50 W/kg
     found = fly(det, 30, 40, rng, airspeed=lambda t: 15.0 - 1.5 * (t - 30), throttle=lambda t: min(1.0, 0.6 + (t - 30)))
     d = next(x for x in found if x.fault == ENGINE_OUT)
-    assert d.active and d.t - 30.0 <= 2.0 and d.residual < -5.0
+    assert d.active and d.t - 30.0 <= 2.0 and d.residual < -15.0
 
 
 def test_heartbeat_and_gps_losses_are_detected_and_cleared():
-    det, rng = FaultDetector(FdiConfig(heartbeat_timeout=2.0, gps_timeout=0.6)), np.random.default_rng(2)
+    det, rng = FaultDetector(FdiConfig(heartbeat_timeout=2.0, gps_timeout=2.0)), np.random.default_rng(2)
     fly(det, 0, 10, rng)
     found = fly(det, 10, 15, rng, status=False)
     hb = next(x for x in found if x.fault == HEARTBEAT_LOSS)
     assert hb.active and hb.t - hb.onset > 2.0 and hb.t - 10.0 <= 3.0
     found = fly(det, 15, 16, rng)
     assert any(x.fault == HEARTBEAT_LOSS and not x.active for x in found)
-    gps = next(x for x in det.check(16.0 + 0.7) if x.fault == GPS_LOSS)  # no state since t = 16
-    assert gps.active and gps.t - 16.0 <= 1.0
+    gps = next(x for x in det.check(16.0 + 2.1) if x.fault == GPS_LOSS)  # no state at all since t = 16
+    assert gps.active
+    det2 = FaultDetector()
+    det2.on_status(0.0, 0.6)
+    det2.on_state(0.0, 15.0, 0.0, gps_valid=False)
+    assert [x.fault for x in det2.check(0.1)] == [GPS_LOSS]  # a dead-reckoned estimate is flagged at once
 
 
 def test_bad_configuration_is_refused():
-    with pytest.raises(ValueError, match="engine_throttle"):
-        FaultDetector(FdiConfig(engine_throttle=1.5))
+    with pytest.raises(ValueError, match="throttle_trim"):
+        FaultDetector(FdiConfig(throttle_trim=1.5))

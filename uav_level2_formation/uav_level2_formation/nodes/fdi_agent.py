@@ -4,7 +4,8 @@ Subscribes  state (VehicleState), autopilot/status (AutopilotStatus)
 Publishes   fdi/faults (FaultReport: each detection and each clearing, with the
             residual, its threshold, the onset and the action taken; reliable,
             transient local), /diagnostics (DiagnosticArray, 1 Hz)
-Calls       vehicle_control/command to reconfigure (leave_formation = hold)
+Calls       vehicle_control/command to reconfigure (leave_formation = hold; when
+            every such fault has cleared, follow_guidance again)
 
 Residuals and thresholds: uav_level2_formation/fdi/detectors.py.
 """
@@ -38,15 +39,19 @@ ORDERS = {
 }
 NAMES = {ENGINE_OUT: "engine_out", GPS_LOSS: "gps_loss", HEARTBEAT_LOSS: "heartbeat_loss"}
 
+_D = FdiConfig()  # the core's defaults are the parameters' defaults
 PARAMS = (
     Param("rate", 10.0, "Rate of the residual checks", "Hz", 0.5, 200.0),
+    Param("throttle_trim", _D.throttle_trim, "Throttle of level flight at cruise (engine model)", "", 0.0, 1.0),
+    Param("excess_power_gain", _D.excess_power_gain, "Excess power per unit throttle above trim", "W/kg", 0.0, 1e4),
     Param(
-        "engine_throttle", 0.5, "Commanded throttle above which the engine must deliver (Zagi trim 0.57)", "", 0.05, 1.0
+        "engine_residual", _D.engine_residual, "Energy-residual threshold of an engine failure", "W/kg", -1e4, -0.001
     ),
-    Param("engine_energy_rate", -5.0, "Energy-rate residual threshold at high throttle", "W/kg", -1000.0, 0.0),
-    Param("engine_confirm", 0.5, "Time the engine residual must persist", "s", 0.01, 60.0),
-    Param("heartbeat_timeout", 2.0, "Autopilot status silence that is a heartbeat loss", "s", 0.1, 60.0),
-    Param("gps_timeout", 0.6, "State-estimate silence that is a GPS loss", "s", 0.05, 60.0),
+    Param("engine_confirm", _D.engine_confirm, "Time the engine residual must persist", "s", 0.01, 60.0),
+    Param(
+        "heartbeat_timeout", _D.heartbeat_timeout, "Autopilot status silence that is a heartbeat loss", "s", 0.1, 60.0
+    ),
+    Param("gps_timeout", _D.gps_timeout, "State-estimate silence that is a GPS loss", "s", 0.05, 60.0),
     Param(
         "action_engine_out",
         "leave_formation",
@@ -67,12 +72,12 @@ class FdiAgent(Node):
         self.vehicle_id = vehicle_id_of(self)
         p = declare(self, PARAMS)
         cfg = FdiConfig(
-            p["engine_throttle"],
-            p["engine_energy_rate"],
-            p["engine_confirm"],
-            0.3,
-            p["heartbeat_timeout"],
-            p["gps_timeout"],
+            throttle_trim=p["throttle_trim"],
+            excess_power_gain=p["excess_power_gain"],
+            engine_residual=p["engine_residual"],
+            engine_confirm=p["engine_confirm"],
+            heartbeat_timeout=p["heartbeat_timeout"],
+            gps_timeout=p["gps_timeout"],
         )
         self.detector = FaultDetector(cfg)
         self.actions = {}
@@ -81,6 +86,7 @@ class FdiAgent(Node):
             if a not in ACTIONS:
                 raise ValueError(f"parameter 'action_{name}': expected one of {', '.join(ACTIONS)}, got {a!r}")
             self.actions[code] = a
+        self._left_formation: set[int] = set()  # faults whose reconfiguration took the vehicle out of formation
         self.pub = self.create_publisher(FaultReport, names.FDI_FAULTS, names.EVENT_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, names.COMMAND_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
@@ -120,6 +126,12 @@ class FdiAgent(Node):
             f"{NAMES.get(d.fault, d.fault)} {'detected' if d.active else 'cleared'} ({d.description}); action: {action}"
         )
         order = ORDERS.get(action)
+        if not d.active and d.fault in self._left_formation:
+            self._left_formation.discard(d.fault)
+            if not self._left_formation:  # every fault that took the vehicle out has cleared: re-join
+                order = VehicleCommand.Request.ORDER_FOLLOW_GUIDANCE
+        elif d.active and action == "leave_formation":
+            self._left_formation.add(d.fault)
         if order:
             if self.cli.service_is_ready():
                 fut = self.cli.call_async(VehicleCommand.Request(order=order))
@@ -138,7 +150,10 @@ class FdiAgent(Node):
         active = [NAMES.get(f, str(f)) for f in self.detector.active]
         st.level = DiagnosticStatus.ERROR if active else DiagnosticStatus.OK
         st.message = "faults: " + ", ".join(active) if active else "no fault"
-        st.values = [KeyValue(key="energy_rate_w_per_kg", value=f"{self.detector.energy_rate:.2f}")]
+        st.values = [
+            KeyValue(key="energy_rate_w_per_kg", value=f"{self.detector.energy_rate:.2f}"),
+            KeyValue(key="energy_residual_w_per_kg", value=f"{self.detector.energy_residual:.2f}"),
+        ]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
