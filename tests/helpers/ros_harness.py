@@ -178,6 +178,17 @@ class TestNode:
         self.spin_until(lambda: any(ok(m) for m in box), timeout, f"a message on {topic}")
         return next(m for m in box if ok(m))
 
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 30.0) -> Any:
+        """Call a service once it is available; its response."""
+        cli = self.node.create_client(srv_type, name)
+        try:
+            self.spin_until(cli.service_is_ready, timeout, f"service {name}")
+            fut = cli.call_async(request)
+            self.spin_until(fut.done, timeout, f"the answer of {name}")
+            return fut.result()
+        finally:
+            self.node.destroy_client(cli)
+
     def node_names(self) -> set[str]:
         """Fully qualified names of every node in the graph."""
         return {(ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces()}

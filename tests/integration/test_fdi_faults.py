@@ -8,14 +8,6 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 SIM = ("-p", "use_sim_time:=true")
 
 
-def _call(probe, srv_type, name, req, timeout=30.0):
-    cli = probe.node.create_client(srv_type, name)
-    probe.spin_until(cli.service_is_ready, timeout, f"service {name}")
-    fut = cli.call_async(req)
-    probe.spin_until(fut.done, timeout, f"the answer of {name}")
-    return fut.result()
-
-
 def _t(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
@@ -56,8 +48,7 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     probe.spin_for(5.0)  # nominal flight with sensor noise: no alarm may be raised
     assert not detected["uav1"] and not detected["uav2"], [d.description for d in detected["uav1"] + detected["uav2"]]
 
-    res = _call(
-        probe,
+    res = probe.call(
         InjectFault,
         names.INJECT_FAULT_SRV,
         InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_ENGINE_OUT),
@@ -74,8 +65,7 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     assert d.action == FaultReport.ACTION_LEAVE_FORMATION and d.replan_requested
     assert d.residual < d.threshold
 
-    res = _call(
-        probe,
+    res = probe.call(
         InjectFault,
         names.INJECT_FAULT_SRV,
         InjectFault.Request(vehicle_id="uav2", fault=FaultReport.FAULT_HEARTBEAT_LOSS),
@@ -91,8 +81,7 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     assert _t(hb.header.stamp) - onset <= 3.0, (onset, _t(hb.header.stamp), hb.description)
     assert all(d.fault == FaultReport.FAULT_HEARTBEAT_LOSS for d in detected["uav2"])  # nothing else was flagged
 
-    bad = _call(
-        probe,
+    bad = probe.call(
         InjectFault,
         names.INJECT_FAULT_SRV,
         InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_GPS_BIAS),

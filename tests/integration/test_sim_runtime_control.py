@@ -8,14 +8,6 @@ from pathlib import Path
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
-def _call(probe, srv_type, name, req, timeout=30.0):
-    cli = probe.node.create_client(srv_type, name)
-    probe.spin_until(cli.service_is_ready, timeout, f"service {name}")
-    fut = cli.call_async(req)
-    probe.spin_until(fut.done, timeout, f"the answer of {name}")
-    return fut.result()
-
-
 def test_spawn_remove_and_wind_show_in_ground_truth(launcher, probe):
     from uav_team_common import names
     from uav_team_msgs.msg import TrackArray
@@ -31,24 +23,24 @@ def test_spawn_remove_and_wind_show_in_ground_truth(launcher, probe):
 
     req = SpawnVehicle.Request(vehicle_id="uav3", model="zagi_mav", yaw=0.0, speed=15.0)
     req.position.x, req.position.y, req.position.z = 0.0, 300.0, 120.0
-    res = _call(probe, SpawnVehicle, names.SPAWN_VEHICLE_SRV, req)
+    res = probe.call(SpawnVehicle, names.SPAWN_VEHICLE_SRV, req)
     assert res.success, res.message
     n = len(truth)
     probe.spin_until(lambda: len(truth) > n and "uav3" in ids_now(), 10.0, "uav3 in ground truth")
     uav3 = next(t for t in truth[-1].tracks if t.track_id == "uav3")
     assert math.hypot(uav3.position.x - 0.0, uav3.position.y - 300.0) < 20.0 and abs(uav3.position.z - 120.0) < 3.0
 
-    dup = _call(probe, SpawnVehicle, names.SPAWN_VEHICLE_SRV, req)
+    dup = probe.call(SpawnVehicle, names.SPAWN_VEHICLE_SRV, req)
     assert not dup.success and "already exists" in dup.message
     bad = SpawnVehicle.Request(vehicle_id="Bad Id", model="zagi_mav", speed=15.0)
-    assert "lowercase id" in _call(probe, SpawnVehicle, names.SPAWN_VEHICLE_SRV, bad).message
+    assert "lowercase id" in probe.call(SpawnVehicle, names.SPAWN_VEHICLE_SRV, bad).message
 
-    res = _call(probe, RemoveVehicle, names.REMOVE_VEHICLE_SRV, RemoveVehicle.Request(vehicle_id="uav1"))
+    res = probe.call(RemoveVehicle, names.REMOVE_VEHICLE_SRV, RemoveVehicle.Request(vehicle_id="uav1"))
     assert res.success, res.message
     n = len(truth)
     probe.spin_until(lambda: len(truth) > n, 10.0, "ground truth after the removal")
     assert ids_now() == {"uav2", "uav3"}
-    missing = _call(probe, RemoveVehicle, names.REMOVE_VEHICLE_SRV, RemoveVehicle.Request(vehicle_id="uav9"))
+    missing = probe.call(RemoveVehicle, names.REMOVE_VEHICLE_SRV, RemoveVehicle.Request(vehicle_id="uav9"))
     assert not missing.success and "no vehicle 'uav9'" in missing.message
 
     def ground_velocity(vid: str) -> tuple[float, float]:
@@ -58,7 +50,7 @@ def test_spawn_remove_and_wind_show_in_ground_truth(launcher, probe):
     wreq = SetWind.Request()
     wreq.wind.x, wreq.wind.y, wreq.wind.z = 0.0, 5.0, 0.0  # air moving north at 5 m/s
     before = ground_velocity("uav2")
-    res = _call(probe, SetWind, names.SET_WIND_SRV, wreq)
+    res = probe.call(SetWind, names.SET_WIND_SRV, wreq)
     assert res.success, res.message
     # The air mass now carries every aircraft north: once the autopilot has settled
     # (heading and airspeed held), the ground velocity has gained 5 m/s north.
@@ -67,4 +59,4 @@ def test_spawn_remove_and_wind_show_in_ground_truth(launcher, probe):
     )
     nan = SetWind.Request()
     nan.wind.x = float("nan")
-    assert not _call(probe, SetWind, names.SET_WIND_SRV, nan).success
+    assert not probe.call(SetWind, names.SET_WIND_SRV, nan).success
