@@ -74,8 +74,12 @@ class BearingPool:
             s = np.array([max(r.sigma, self.min_sigma) for r in reps])
             try:
                 fix = triangulate(obs, b, s)
-            except ValueError as exc:
-                skipped[tid] = str(exc)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                where = ", ".join(
+                    f"{r.vehicle_id}@({r.observer[0]:.0f},{r.observer[1]:.0f}) {math.degrees(r.world_bearing):.1f} deg"
+                    for r in reps
+                )
+                skipped[tid] = f"{exc} [{where}]"
                 continue
             eig = np.linalg.eigvalsh(0.5 * (fix.covariance + fix.covariance.T))
             if not (np.all(np.isfinite(eig)) and eig.min() > 0 and np.all(fix.ahead)):
