@@ -30,6 +30,7 @@ import jsbsim
 import numpy as np
 
 from uav_sim_bridge import frames
+from uav_sim_bridge.models import jsbsim_io
 from uav_sim_bridge.models.fixed_wing_autopilot import FixedWingAutopilot
 from uav_sim_bridge.models.types import (
     AircraftState,
@@ -332,10 +333,7 @@ class JSBSimAircraft:
         f["fcs/throttle-cmd-norm"] = cmd.throttle
 
     def _write_wind_ned(self, wind_ned: np.ndarray) -> None:
-        f = self._fdm
-        f["atmosphere/wind-north-fps"] = float(wind_ned[0]) * frames.M_TO_FT
-        f["atmosphere/wind-east-fps"] = float(wind_ned[1]) * frames.M_TO_FT
-        f["atmosphere/wind-down-fps"] = float(wind_ned[2]) * frames.M_TO_FT
+        jsbsim_io.write_wind(self._fdm, frames.ned_to_enu(wind_ned))
 
     def apply(self, cmd: SurfaceCommand) -> None:
         """Set the (clipped) surface and throttle commands for the next steps."""
@@ -359,53 +357,11 @@ class JSBSimAircraft:
 
     def wind(self) -> np.ndarray:
         """Current steady wind (air-mass velocity), ENU, m/s."""
-        f = self._fdm
-        return frames.ned_to_enu(
-            np.array(
-                [
-                    f["atmosphere/wind-north-fps"],
-                    f["atmosphere/wind-east-fps"],
-                    f["atmosphere/wind-down-fps"],
-                ]
-            )
-            * frames.FT_TO_M
-        )
+        return jsbsim_io.read_wind(self._fdm)
 
     def state(self) -> AircraftState:
         """Current state in REP 103/105 frames (see :class:`AircraftState`)."""
-        f = self._fdm
-        lat = f["position/lat-geod-deg"]
-        lon = f["position/long-gc-deg"]
-        alt = f["position/h-sl-meters"]
-        v_ned = (
-            np.array(
-                [
-                    f["velocities/v-north-fps"],
-                    f["velocities/v-east-fps"],
-                    f["velocities/v-down-fps"],
-                ]
-            )
-            * frames.FT_TO_M
-        )
-        pqr = np.array(
-            [
-                f["velocities/p-rad_sec"],
-                f["velocities/q-rad_sec"],
-                f["velocities/r-rad_sec"],
-            ]
-        )
-        rpy = frames.euler_ned_frd_to_enu_flu(f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"])
-        return AircraftState(
-            t=float(f.get_sim_time()),
-            position=frames.geodetic_to_enu(lat, lon, alt, self._origin),
-            velocity=frames.ned_to_enu(v_ned),
-            rpy=rpy,
-            body_rates=frames.frd_to_flu(pqr),
-            airspeed=f["velocities/vt-fps"] * frames.FT_TO_M,
-            lat=lat,
-            lon=lon,
-            alt_msl=alt,
-        )
+        return jsbsim_io.read_state(self._fdm, self._origin)
 
 
 class FixedWingVehicle:

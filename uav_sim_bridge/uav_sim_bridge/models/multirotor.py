@@ -87,6 +87,7 @@ import jsbsim
 import numpy as np
 
 from uav_sim_bridge import frames
+from uav_sim_bridge.models import jsbsim_io
 from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN, DEFAULT_PHYSICS_DT
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
 
@@ -1100,10 +1101,7 @@ class JSBSimMultirotor:
         return any(f[f"gear/unit[{i}]/WOW"] > 0.5 for i in range(self._n_gear))
 
     def _write_wind_ned(self, wind_ned: np.ndarray) -> None:
-        f = self._fdm
-        f["atmosphere/wind-north-fps"] = float(wind_ned[0]) * frames.M_TO_FT
-        f["atmosphere/wind-east-fps"] = float(wind_ned[1]) * frames.M_TO_FT
-        f["atmosphere/wind-down-fps"] = float(wind_ned[2]) * frames.M_TO_FT
+        jsbsim_io.write_wind(self._fdm, frames.ned_to_enu(wind_ned))
 
     def set_wind(self, wind_enu: Sequence[float]) -> None:
         """Set a steady wind: velocity of the air mass in ENU, m/s."""
@@ -1111,11 +1109,7 @@ class JSBSimMultirotor:
 
     def wind(self) -> np.ndarray:
         """Current steady wind (air-mass velocity), ENU, m/s."""
-        f = self._fdm
-        return frames.ned_to_enu(
-            np.array([f["atmosphere/wind-north-fps"], f["atmosphere/wind-east-fps"], f["atmosphere/wind-down-fps"]])
-            * frames.FT_TO_M
-        )
+        return jsbsim_io.read_wind(self._fdm)
 
     def attitude(self) -> tuple[np.ndarray, np.ndarray]:
         """Fast path for the inner loops: REP 103 ``rpy`` and FLU body rates."""
@@ -1126,26 +1120,7 @@ class JSBSimMultirotor:
 
     def state(self) -> AircraftState:
         """Current state in REP 103/105 frames (see :class:`AircraftState`)."""
-        f = self._fdm
-        lat = f["position/lat-geod-deg"]
-        lon = f["position/long-gc-deg"]
-        alt = f["position/h-sl-meters"]
-        v_ned = (
-            np.array([f["velocities/v-north-fps"], f["velocities/v-east-fps"], f["velocities/v-down-fps"]])
-            * frames.FT_TO_M
-        )
-        rpy, rates = self.attitude()
-        return AircraftState(
-            t=float(f.get_sim_time()),
-            position=frames.geodetic_to_enu(lat, lon, alt, self._origin),
-            velocity=frames.ned_to_enu(v_ned),
-            rpy=rpy,
-            body_rates=rates,
-            airspeed=f["velocities/vt-fps"] * frames.FT_TO_M,
-            lat=lat,
-            lon=lon,
-            alt_msl=alt,
-        )
+        return jsbsim_io.read_state(self._fdm, self._origin)
 
 
 # ---------------------------------------------------------------------------
