@@ -131,6 +131,26 @@ class Launcher:
         return "\n".join(out)
 
 
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0) -> None:
+    """The two-MAV test team (tests/data/pair*.yaml): sim_bridge, level-1/2 stacks, mission planning."""
+    sim_time = ("-p", "use_sim_time:=true")
+    launcher.run(
+        "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={DATA / 'pair.yaml'}",
+        "-p", f"real_time_factor:={real_time_factor}", name="sim",
+    )  # fmt: skip
+    launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level1_stack")
+    launcher.run(
+        "uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level2_stack"
+    )
+    launcher.run(
+        "uav_level3_planning", "mission_planning_agent", *sim_time,
+        "-p", f"mission_file:={DATA / 'pair_mission.yaml'}", name="l3",
+    )  # fmt: skip
+
+
 class TestNode:
     """A test-side rclpy node that waits with bounded timeouts."""
 

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-DATA = Path(__file__).resolve().parents[1] / "data"
-SIM = ("-p", "use_sim_time:=true")
+from helpers.ros_harness import start_pair_team
 
 
 def _t(stamp) -> float:
@@ -17,25 +14,7 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     from uav_team_msgs.msg import FaultReport, TaskStatus
     from uav_team_msgs.srv import InjectFault
 
-    launcher.run(
-        "uav_sim_bridge",
-        "sim_bridge",
-        "-p",
-        f"scenario_file:={DATA / 'pair.yaml'}",
-        "-p",
-        "real_time_factor:=1.0",
-        name="sim",
-    )
-    launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", "uav1,uav2"), name="level1")
-    launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", "uav1,uav2"), name="level2")
-    launcher.run(
-        "uav_level3_planning",
-        "mission_planning_agent",
-        *SIM,
-        "-p",
-        f"mission_file:={DATA / 'pair_mission.yaml'}",
-        name="l3",
-    )
+    start_pair_team(launcher)
     detected = {
         v: probe.subscribe(FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), names.EVENT_QOS)
         for v in ("uav1", "uav2")

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from pathlib import Path
 
 import pytest
 
-DATA = Path(__file__).resolve().parents[1] / "data"
+from helpers.ros_harness import start_pair_team
+
 SIM = ("-p", "use_sim_time:=true")
 VEHICLES = ("uav1", "uav2")
 
@@ -41,29 +41,6 @@ def _graph_topics(probe) -> dict[str, str]:
     return out
 
 
-def _start_team(launcher) -> None:
-    launcher.run(
-        "uav_sim_bridge",
-        "sim_bridge",
-        "-p",
-        f"scenario_file:={DATA / 'pair.yaml'}",
-        "-p",
-        "real_time_factor:=1.0",
-        name="sim",
-    )
-    vehicles = ",".join(VEHICLES)
-    launcher.run("uav_level1_vehicle", "level1_stack", *SIM, args=("--vehicles", vehicles), name="level1_stack")
-    launcher.run("uav_level2_formation", "level2_stack", *SIM, args=("--vehicles", vehicles), name="level2_stack")
-    launcher.run(
-        "uav_level3_planning",
-        "mission_planning_agent",
-        *SIM,
-        "-p",
-        f"mission_file:={DATA / 'pair_mission.yaml'}",
-        name="l3",
-    )
-
-
 def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -76,7 +53,7 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
         "uav_sim_bridge", "recorder", *SIM, "-p", f"output:={out}", "-p", "discovery_period:=0.5", name="recorder"
     )
     probe.wait_for_nodes({"/sim/recorder"}, timeout=60.0)  # first, so it sees the team from its start
-    _start_team(launcher)
+    start_pair_team(launcher)
 
     # The data path flows on both vehicles: mission -> spec -> formation -> avoidance.
     for v in VEHICLES:

@@ -213,9 +213,6 @@ class TeamSimulator:
     def set_command(self, vehicle_id: str, cmd: HeadingAltSpeedCommand) -> None:
         self.vehicles[vehicle_id].set_command(cmd)
 
-    def command(self, vehicle_id: str) -> HeadingAltSpeedCommand:
-        return self.vehicles[vehicle_id].command
-
     def step(self) -> list[InjectedFault]:
         """Advance one physics step; returns the faults that ended at this step."""
         for v in self.vehicles.values():

@@ -443,9 +443,10 @@ class SimBridge(Node):
                 last_pub = now
                 stamp = _stamp(self.sim.t)
                 self.pub_clock.publish(Clock(clock=stamp))
-                for vid, s in self.sim.states().items():
+                states = self.sim.states()
+                for vid, s in states.items():
                     self.pub_odom[vid].publish(self._odom(vid, s, stamp))
-                self.pub_truth.publish(self._truth(self.sim.states(), stamp))
+                self.pub_truth.publish(self._truth(states, stamp))
                 self.get_logger().info(f"waiting for {what}", throttle_duration_sec=10.0)
             ex.spin_once(timeout_sec=0.002)
         return False
