@@ -4,10 +4,12 @@
 /**:
   ros__parameters:
     rate: 10.0  # Rate of the residual checks [Hz], range [0.5, 200.0]
-    throttle_trim: 0.57  # Throttle of level flight at cruise (engine model), range [0.0, 1.0]
-    excess_power_gain: 47.0  # Excess power per unit throttle above trim [W/kg], range [0.0, 10000.0]
+    thrust_power: 4.51  # Energy model a: thrust power per throttle^2 per m/s [W/kg], range [0.001, 10000.0]
+    speed_power: -0.0094  # Energy model b: power per (m/s)^3 (parasitic drag) [W/kg], range [-10.0, 10.0]
+    load_power: 144.0  # Energy model c: power per load factor^2 per 1/(m/s) [W/kg], range [-100000.0, 100000.0]
+    energy_tau: 0.15  # Low-pass time constant of the energy residual [s], range [0.01, 10.0]
     engine_residual: -15.0  # Energy-residual threshold of an engine failure [W/kg], range [-10000.0, -0.001]
-    engine_confirm: 0.4  # Time the engine residual must persist [s], range [0.01, 60.0]
+    engine_confirm: 0.8  # Time the engine residual must persist [s], range [0.01, 60.0]
     heartbeat_timeout: 2.5  # Autopilot status silence that is a heartbeat loss [s], range [0.1, 60.0]
     gps_timeout: 2.0  # State-estimate silence that is a GPS loss [s], range [0.05, 60.0]
     action_engine_out: "leave_formation"  # Reconfiguration on engine out: none, degraded, leave_formation, return, land

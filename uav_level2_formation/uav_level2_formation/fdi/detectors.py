@@ -3,13 +3,18 @@
 Residuals between expected and observed behaviour, each with a threshold and a
 confirmation time so that sensor noise does not raise alarms:
 
-- engine out: the specific energy e = V^2/2 + g h changes at the excess power
-  the throttle buys, de/dt ~ excess_power_gain * (throttle - throttle_trim)
-  (the Zagi MAV: trim 0.57, about +20 W/kg at full throttle). The residual is the
-  observed, filtered energy rate V dV/dt + g v_z minus that expectation; below
-  `engine_residual` for `engine_confirm` seconds it is an engine failure (turns
-  dip the residual to about -8 W/kg; an engine out gives -15 at once, -35 when
-  the autopilot has opened the throttle);
+- engine out: the specific energy e = V^2/2 + g h changes at the specific excess
+  power (T - D) V / m. With the propeller model T = 1/2 rho S_prop (k^2 u^2 - V^2)
+  and the drag polar D = q S CD0 + K (n W)^2 / (q S), that is
+      de/dt = a u^2 V + b V^3 + c n^2 / V        (n = 1 / cos(roll), u = throttle)
+  with three airframe coefficients (the Zagi MAV's, identified by least squares
+  over a 600-s manoeuvring flight: scripts/experiments/fdi_identify.py). The
+  residual is the observed energy rate minus that model, low-passed; an engine
+  out removes the thrust term at once, r ~ -a u^2 V (-22 W/kg at cruise
+  throttle, -70 at full throttle, where the autopilot goes within two seconds).
+  Below `engine_residual` for `engine_confirm` seconds it is an engine failure.
+  Abrupt manoeuvres (a yaw-rate, altitude and speed step at once) dip the
+  filtered residual to -35 W/kg for well under the confirmation time;
 - autopilot heartbeat loss: no autopilot/status for `heartbeat_timeout` seconds;
 - GPS loss: the estimate says its position is dead-reckoned (gps_valid false),
   flagged at the next check; or no state estimate at all for `gps_timeout`
@@ -30,11 +35,12 @@ G = 9.80665
 
 @dataclass(frozen=True)
 class FdiConfig:
-    throttle_trim: float = 0.57  # throttle of level flight at cruise
-    excess_power_gain: float = 47.0  # W/kg per unit throttle above trim
+    thrust_power: float = 4.51  # a, W/kg per (throttle^2 m/s): 1/2 rho S_prop k_motor^2 / m
+    speed_power: float = -0.0094  # b, W/kg per (m/s)^3: parasitic drag and windmilling propeller
+    load_power: float = 144.0  # c, W/kg per (load factor^2 / (m/s)): induced-drag term as identified
     engine_residual: float = -15.0  # W/kg, threshold of the energy residual
-    engine_confirm: float = 0.4  # s the residual must persist
-    energy_tau: float = 0.3  # s, low-pass time constant of the energy rate
+    engine_confirm: float = 0.8  # s the residual must persist (manoeuvre transients last < 0.8 s)
+    energy_tau: float = 0.15  # s, low-pass time constant of the energy rate and residual
     heartbeat_timeout: float = 2.5  # s without autopilot status
     gps_timeout: float = 2.0  # s without any state estimate (gps_valid false is flagged at once)
 
@@ -43,8 +49,13 @@ class FdiConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0 s, got {v}")
-        if not 0.0 <= self.throttle_trim <= 1.0:
-            raise ValueError(f"throttle_trim must be in [0, 1], got {self.throttle_trim}")
+        for name in ("thrust_power", "speed_power", "load_power"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)}")
+        if self.thrust_power <= 0:
+            raise ValueError(
+                f"thrust_power must be > 0 W/kg (no thrust, no engine to monitor), got {self.thrust_power}"
+            )
         if not (math.isfinite(self.engine_residual) and self.engine_residual < 0):
             raise ValueError(f"engine_residual must be a negative number of W/kg, got {self.engine_residual}")
 
@@ -70,22 +81,30 @@ class FaultDetector:
         self._state_t: float | None = None
         self._gps_valid = True
         self._status_t: float | None = None
-        self._throttle = 0.0
-        self._throttle_f: float | None = None  # throttle through the same low-pass as the energy rate
+        self._throttle: float | None = None
         self._prev: tuple[float, float] | None = None  # (t, airspeed)
-        self._edot = 0.0  # W/kg, filtered
+        self._edot = 0.0  # W/kg, observed energy rate, filtered
+        self._residual = 0.0  # W/kg, observed minus modelled energy rate, filtered
         self._engine_since: float | None = None
 
-    def on_state(self, t: float, airspeed: float, climb_rate: float, gps_valid: bool = True) -> None:
-        if not all(math.isfinite(x) for x in (t, airspeed, climb_rate)):
+    def expected_energy_rate(self, airspeed: float, throttle: float, roll: float) -> float:
+        """The energy-balance model de/dt = a u^2 V + b V^3 + c n^2 / V (u = throttle), W/kg."""
+        c, v = self.cfg, max(airspeed, 1.0)
+        n2 = 1.0 / max(math.cos(roll), 0.2) ** 2
+        return c.thrust_power * throttle**2 * v + c.speed_power * v**3 + c.load_power * n2 / v
+
+    def on_state(self, t: float, airspeed: float, climb_rate: float, gps_valid: bool = True, roll: float = 0.0) -> None:
+        """One state estimate: airspeed (m/s), climb rate (m/s, up), roll (rad)."""
+        if not all(math.isfinite(x) for x in (t, airspeed, climb_rate, roll)):
             return
         if self._prev is not None and t > self._prev[0]:
             dt = t - self._prev[0]
             edot = airspeed * (airspeed - self._prev[1]) / dt + G * climb_rate
             a = dt / (self.cfg.energy_tau + dt)
             self._edot += a * (edot - self._edot)
-            if self._throttle_f is not None:
-                self._throttle_f += a * (self._throttle - self._throttle_f)
+            if self._throttle is not None:
+                r = edot - self.expected_energy_rate(airspeed, self._throttle, roll)
+                self._residual += a * (r - self._residual)
         self._prev = (t, airspeed)
         self._state_t = t
         self._gps_valid = gps_valid
@@ -93,9 +112,7 @@ class FaultDetector:
     def on_status(self, t: float, throttle: float) -> None:
         self._status_t = t
         if math.isfinite(throttle):
-            self._throttle = throttle
-            if self._throttle_f is None:
-                self._throttle_f = throttle
+            self._throttle = min(max(throttle, 0.0), 1.0)
 
     @property
     def energy_rate(self) -> float:
@@ -103,10 +120,8 @@ class FaultDetector:
 
     @property
     def energy_residual(self) -> float:
-        """Observed minus expected energy rate, W/kg (about 0 with a working engine; 0 before any status)."""
-        if self._throttle_f is None:
-            return 0.0
-        return self._edot - self.cfg.excess_power_gain * (self._throttle_f - self.cfg.throttle_trim)
+        """Observed minus modelled energy rate, W/kg, filtered (about 0 with a working engine; 0 before any status)."""
+        return self._residual
 
     def _set(
         self, fault: int, on: bool, now: float, onset: float, residual: float, threshold: float, text: str
@@ -124,7 +139,7 @@ class FaultDetector:
         """New detections and clearings at time `now`."""
         c, out = self.cfg, []
         # engine: energy falling at full throttle
-        if self._state_t is not None and self._throttle_f is not None:
+        if self._state_t is not None and self._throttle is not None:
             r = self.energy_residual
             bad = r < c.engine_residual
             if bad and self._engine_since is None:
@@ -136,7 +151,7 @@ class FaultDetector:
             if confirmed or (ENGINE_OUT in self.active and recovered):
                 out += self._set(
                     ENGINE_OUT, confirmed, now, self._engine_since or now, r, c.engine_residual,
-                    f"energy residual {r:.1f} W/kg < {c.engine_residual:g} W/kg (rate {self._edot:.1f} at throttle {self._throttle:.2f})",
+                    f"energy residual {r:.1f} W/kg < {c.engine_residual:g} W/kg (energy rate {self._edot:.1f} W/kg at throttle {self._throttle:.2f})",
                 )  # fmt: skip
         # autopilot heartbeat
         if self._status_t is not None:

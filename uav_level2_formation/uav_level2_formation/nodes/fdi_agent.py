@@ -42,8 +42,10 @@ NAMES = {ENGINE_OUT: "engine_out", GPS_LOSS: "gps_loss", HEARTBEAT_LOSS: "heartb
 _D = FdiConfig()  # the core's defaults are the parameters' defaults
 PARAMS = (
     Param("rate", 10.0, "Rate of the residual checks", "Hz", 0.5, 200.0),
-    Param("throttle_trim", _D.throttle_trim, "Throttle of level flight at cruise (engine model)", "", 0.0, 1.0),
-    Param("excess_power_gain", _D.excess_power_gain, "Excess power per unit throttle above trim", "W/kg", 0.0, 1e4),
+    Param("thrust_power", _D.thrust_power, "Energy model a: thrust power per throttle^2 per m/s", "W/kg", 1e-3, 1e4),
+    Param("speed_power", _D.speed_power, "Energy model b: power per (m/s)^3 (parasitic drag)", "W/kg", -10.0, 10.0),
+    Param("load_power", _D.load_power, "Energy model c: power per load factor^2 per 1/(m/s)", "W/kg", -1e5, 1e5),
+    Param("energy_tau", _D.energy_tau, "Low-pass time constant of the energy residual", "s", 0.01, 10.0),
     Param(
         "engine_residual", _D.engine_residual, "Energy-residual threshold of an engine failure", "W/kg", -1e4, -0.001
     ),
@@ -66,14 +68,21 @@ PARAMS = (
 )
 
 
+def _roll(q) -> float:
+    """Roll of the FLU body w.r.t. ENU, rad, from a quaternion (intrinsic ZYX)."""
+    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+
+
 class FdiAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("fdi_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
         p = declare(self, PARAMS)
         cfg = FdiConfig(
-            throttle_trim=p["throttle_trim"],
-            excess_power_gain=p["excess_power_gain"],
+            thrust_power=p["thrust_power"],
+            speed_power=p["speed_power"],
+            load_power=p["load_power"],
+            energy_tau=p["energy_tau"],
             engine_residual=p["engine_residual"],
             engine_confirm=p["engine_confirm"],
             heartbeat_timeout=p["heartbeat_timeout"],
@@ -101,6 +110,7 @@ class FdiAgent(Node):
             m.airspeed if math.isfinite(m.airspeed) else m.groundspeed,
             m.twist.linear.z,
             m.gps_valid,
+            roll=_roll(m.pose.orientation),
         )
 
     def _on_status(self, m: AutopilotStatus) -> None:
