@@ -57,6 +57,7 @@ CLOCK_QOS = QoSProfile(
 
 # --- per vehicle (relative to /<vehicle_id>) ---------------------------------
 SIM_ODOM = "sim/odom"  # nav_msgs/Odometry, ODOM_QOS
+SIM_GPS = "sim/gps"  # sensor_msgs/NavSatFix, SENSOR_QOS: the GPS receiver (sim_bridge or mavlink_bridge) -> sensing
 STATE = "state"  # uav_team_msgs/VehicleState, SENSOR_QOS
 BEARINGS = "sensing/bearings"  # uav_team_msgs/BearingArray, SENSOR_QOS
 DETECTIONS = "sensing/detections"  # uav_team_msgs/DetectionArray, SENSOR_QOS
