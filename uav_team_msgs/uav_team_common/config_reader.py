@@ -151,6 +151,36 @@ class Reader:
             raise self.error(key, f"expected a list of non-empty strings, got {_kind(v)}")
         return list(v)
 
+    def points(self, key: str, dim: int = 2, default: Any = _MISSING, *, min_len: int = 1, unit: str = "") -> list:
+        """A list of points, each a list of `dim` finite numbers (e.g. a polygon's vertices)."""
+        v = self._get(key, default)
+        u = f" ({unit})" if unit else ""
+        if not isinstance(v, list) or len(v) < min_len:
+            raise self.error(key, f"expected a list of at least {min_len} points{u}, got {_kind(v)}")
+        out = []
+        for i, p in enumerate(v):
+            ok = isinstance(p, (list, tuple)) and len(p) == dim and all(_is_number(x) for x in p)
+            if not ok or not all(math.isfinite(float(x)) for x in p):
+                raise self.error(f"{key}[{i}]", f"expected a list of {dim} finite numbers{u}, got {p!r}")
+            out.append(tuple(float(x) for x in p))
+        return out
+
+    def entries(self, key: str, default: Any = _MISSING) -> list:
+        """A list whose items are non-empty strings or mappings (returned as Readers)."""
+        v = self._get(key, default)
+        if not isinstance(v, list):
+            raise self.error(key, f"expected a list, got {_kind(v)}")
+        out: list = []
+        for i, item in enumerate(v):
+            p = f"{self._key_path(key)}[{i}]"
+            if isinstance(item, Mapping):
+                out.append(Reader(item, self.file, p))
+            elif isinstance(item, str) and item:
+                out.append(item)
+            else:
+                raise ConfigError(self.file, p, f"expected a name or a mapping, got {_kind(item)}")
+        return out
+
     def section(self, key: str, default: Any = _MISSING) -> Reader:
         v = self._get(key, default)
         if not isinstance(v, Mapping):

@@ -1,28 +1,95 @@
-"""Missions: read and validate a mission YAML, and plan the spine's formation task.
+"""Missions: read and validate a mission YAML into the task library's terms.
 
-Pure Python. The full task library, auction and A* come with the level-3 issue;
-this module already owns the mission file format so that the node, the tests
-and the commander share one reader.
+Pure Python. The file format (every key checked, unknown keys refused)::
+
+    mission_id: recon1
+    description: ...
+    vehicles:                    # ids, or mappings with the vehicle's planning data
+      - uav1                     # id only: generic vehicle (capabilities camera, bearing_sensor; 15 m/s)
+      - {id: quad1, model: f450, capabilities: [camera], speed: 8.0, endurance: 1200.0, home: [0, 0]}
+    targets:
+      - {id: t1, position: [x, y, z], velocity: [vx, vy, vz]}     # velocity optional (m/s ENU)
+    zones:                       # no-fly, hazard, building: polygon [[x, y], ...] or center + radius
+      - {id: nfz1, kind: no_fly, polygon: [[0, 0], [100, 0], [100, 100]], floor: 0, ceiling: 1000}
+      - {id: hz1, kind: hazard, center: [500, 500], radius: 150, hazard_cost: 4.0}
+    planning: {cell: 20.0, w_hazard: 1.0, w_turn: 0.0, margin: 150.0}   # route planner (optional)
+    tasks:
+      - {id: orbit_t1, type: track_target, target: t1, members: 2,
+         formation: {law: bearing_circular, radius: 100, rho: 2, altitude: 100, airspeed: 15}}
+      - {id: survey_d1, type: survey_area, area: [[x, y], ...], altitude: 60, lane_spacing: 40,
+         required: [camera]}
+      - {id: watch_p1, type: orbit_point, point: [x, y], radius: 60, altitude: 80, duration: 300}
+      - {id: go1, type: goto, point: [x, y], altitude: 50}
+      - {id: esc1, type: escort, vehicle: uav2, duration: 120}
+      - {id: home, type: return}
+
+Task types (Task.msg TYPE_*): track_target is a team task (a formation flown
+by `members` vehicles, 0 = every capable one); the others are single-vehicle
+tasks allocated by auction (core/planner.py).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from uav_level2_formation.laws.bearing_circular import gain_for_radius, min_turn_radius
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
-TASK_TYPES = ("track_target", "orbit_point")
+TASK_TYPES = ("track_target", "orbit_point", "survey_area", "goto", "escort", "return")
+TEAM_TASK_TYPES = ("track_target",)
 FORMATION_LAWS = ("bearing_circular",)
+ZONE_KINDS = ("no_fly", "hazard", "building")
 G = 9.80665  # m/s^2
+
+# Planning data of the simulator's models (a mission may override every field).
+MODEL_DEFAULTS: dict[str, dict] = {
+    "zagi_mav": {"capabilities": ("fixed_wing", "camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 30.0},
+    "unicycle": {"capabilities": ("fixed_wing", "camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 30.0},
+    "f450": {"capabilities": ("multirotor", "camera", "bearing_sensor"), "speed": 8.0, "max_bank_deg": 0.0},
+    "": {"capabilities": ("camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 0.0},
+}
+
+
+@dataclass(frozen=True)
+class VehicleInfo:
+    """What the planner knows of a vehicle before it flies."""
+
+    id: str
+    model: str = ""
+    capabilities: frozenset[str] = frozenset({"camera", "bearing_sensor"})
+    speed: float = 15.0  # m/s, cruise
+    endurance: float = math.inf  # s of flight available to the mission
+    home: tuple[float, float] | None = None  # m, ENU; None = where it is at the first plan
+    min_turn_radius: float = 0.0  # m (0 = hovers / turns in place)
 
 
 @dataclass(frozen=True)
 class Target:
     id: str
     position: tuple[float, float, float]  # m, ENU
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
+
+
+@dataclass(frozen=True)
+class ZoneSpec:
+    id: str
+    kind: str  # ZONE_KINDS
+    polygon: tuple[tuple[float, float], ...]  # m, ENU; empty = circle about `center`
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 0.0  # m
+    floor: float = 0.0  # m, ENU z
+    ceiling: float = 1e4  # m, ENU z
+    hazard_cost: float = 0.0  # cost weight per metre inside (hazard zones)
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    cell: float = 20.0  # m, route grid cell
+    w_hazard: float = 1.0  # weight of hazard exposure
+    w_turn: float = 0.0  # weight of heading changes (per rad)
+    margin: float = 150.0  # m of grid around every point of the mission
 
 
 @dataclass(frozen=True)
@@ -39,8 +106,18 @@ class FormationRequest:
 class TaskRequest:
     id: str
     type: str
-    target: str
-    formation: FormationRequest
+    target: str = ""  # track_target: target id; escort: the escorted vehicle id
+    formation: FormationRequest | None = None
+    members: int = 0  # team task: number of vehicles, 0 = every capable one
+    point: tuple[float, float] | None = None  # m, ENU (orbit_point, goto)
+    area: tuple[tuple[float, float], ...] = ()  # m, ENU polygon (survey_area)
+    radius: float = 0.0  # m (orbit_point)
+    altitude: float = math.nan  # m, ENU z (NaN = the vehicle's current altitude)
+    speed: float = math.nan  # m/s (NaN = the vehicle's cruise speed)
+    duration: float = 0.0  # s spent at the task (orbit, escort); 0 = until replaced
+    lane_spacing: float = 40.0  # m (survey)
+    required: frozenset[str] = frozenset()
+    priority: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -51,9 +128,15 @@ class Mission:
     vehicles: tuple[str, ...]
     targets: tuple[Target, ...]
     tasks: tuple[TaskRequest, ...]
+    vehicle_info: dict[str, VehicleInfo] = field(default_factory=dict)
+    zones: tuple[ZoneSpec, ...] = ()
+    planning: PlanningConfig = PlanningConfig()
 
     def target(self, target_id: str) -> Target:
         return next(t for t in self.targets if t.id == target_id)
+
+    def info(self, vehicle_id: str) -> VehicleInfo:
+        return self.vehicle_info.get(vehicle_id) or VehicleInfo(vehicle_id)
 
 
 @dataclass(frozen=True)
@@ -102,53 +185,160 @@ def _formation(r: Reader) -> FormationRequest:
     return f
 
 
+def _vehicle(item: str | Reader) -> VehicleInfo:
+    if isinstance(item, str):
+        return VehicleInfo(item)
+    vid = item.str("id")
+    model = item.str("model", "") if item.has("model") else ""
+    if model not in MODEL_DEFAULTS:
+        raise item.error("model", f"unknown model {model!r} (known: {', '.join(m for m in MODEL_DEFAULTS if m)})")
+    d = MODEL_DEFAULTS[model]
+    caps = frozenset(item.str_list("capabilities", list(d["capabilities"])))
+    speed = item.float("speed", d["speed"], min=0.1, unit="m/s")
+    endurance = item.float("endurance", 1e9, min=1.0, unit="s")
+    home = item.vector("home", 2, unit="m ENU") if item.has("home") else None
+    bank = item.float("max_bank_deg", d["max_bank_deg"], min=0.0, max=80.0, unit="deg")
+    item.done()
+    turn = speed**2 / (G * math.tan(math.radians(bank))) if bank > 0 else 0.0
+    return VehicleInfo(vid, model, caps, speed, endurance if endurance < 1e9 else math.inf, home, turn)
+
+
+def _zone(z: Reader) -> ZoneSpec:
+    zid = z.str("id")
+    kind = z.str("kind", choices=ZONE_KINDS)
+    if z.has("polygon"):
+        poly = tuple(z.points("polygon", 2, min_len=3, unit="m ENU"))
+        center, radius = (0.0, 0.0), 0.0
+    else:
+        poly = ()
+        center = z.vector("center", 2, unit="m ENU")
+        radius = z.float("radius", min=0.1, unit="m")
+    floor = z.float("floor", 0.0, unit="m")
+    ceiling = z.float("ceiling", 1e4, unit="m")
+    if ceiling <= floor:
+        raise z.error("ceiling", f"must be above the floor ({floor:g} m), got {ceiling:g}")
+    cost = z.float("hazard_cost", 1.0 if kind == "hazard" else 0.0, min=0.0)
+    z.done()
+    return ZoneSpec(zid, kind, poly, center, radius, floor, ceiling, cost)
+
+
+def _task(t: Reader, target_ids: set[str], vehicle_ids: set[str]) -> TaskRequest:
+    tid = t.str("id")
+    ttype = t.str("type", choices=TASK_TYPES)
+    required = frozenset(t.str_list("required", ["camera"] if ttype == "survey_area" else []))
+    priority = t.float("priority", 0.0)
+    common = {"required": required, "priority": priority}
+    if ttype == "track_target":
+        target = t.str("target")
+        if target not in target_ids:
+            raise t.error("target", f"unknown target {target!r} (mission targets: {sorted(target_ids)})")
+        req = TaskRequest(
+            tid, ttype, target, _formation(t.section("formation")), members=t.int("members", 0, min=0), **common
+        )
+    elif ttype == "survey_area":
+        req = TaskRequest(
+            tid, ttype,
+            area=tuple(t.points("area", 2, min_len=3, unit="m ENU")),
+            altitude=t.float("altitude", min=1.0, unit="m"),
+            speed=t.float("speed", math.nan, min=0.1, unit="m/s") if t.has("speed") else math.nan,
+            lane_spacing=t.float("lane_spacing", 40.0, min=1.0, unit="m"),
+            **common,
+        )  # fmt: skip
+    elif ttype in ("orbit_point", "goto"):
+        req = TaskRequest(
+            tid, ttype,
+            point=t.vector("point", 2, unit="m ENU"),
+            radius=t.float("radius", 60.0, min=1.0, unit="m") if ttype == "orbit_point" else 0.0,
+            altitude=t.float("altitude", min=1.0, unit="m"),
+            speed=t.float("speed", math.nan, min=0.1, unit="m/s") if t.has("speed") else math.nan,
+            duration=t.float("duration", 0.0, min=0.0, unit="s") if ttype == "orbit_point" else 0.0,
+            **common,
+        )  # fmt: skip
+    elif ttype == "escort":
+        escorted = t.str("vehicle")
+        if escorted not in vehicle_ids:
+            raise t.error("vehicle", f"unknown vehicle {escorted!r} (mission vehicles: {sorted(vehicle_ids)})")
+        req = TaskRequest(tid, ttype, escorted, duration=t.float("duration", 0.0, min=0.0, unit="s"), **common)
+    else:  # return
+        req = TaskRequest(tid, ttype, **common)
+    t.done()
+    return req
+
+
 def load_mission(file: str | Path) -> Mission:
     """Read and validate a mission YAML file. Raises ConfigError."""
     root = load_yaml(file)
     mid = root.str("mission_id")
     desc = root.str("description", "") if root.has("description") else ""
-    vehicles = root.str_list("vehicles")
+    infos = [_vehicle(item) for item in root.entries("vehicles")]
+    vehicles = [v.id for v in infos]
     if not vehicles:
         raise root.error("vehicles", "expected at least one vehicle id")
     if len(set(vehicles)) != len(vehicles):
         raise root.error("vehicles", f"duplicate vehicle ids in {vehicles}")
     targets = []
     for t in root.sections("targets", []):
-        targets.append(Target(t.str("id"), t.vector("position", 3, unit="m ENU")))
+        vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+        targets.append(Target(t.str("id"), t.vector("position", 3, unit="m ENU"), vel))
         t.done()
+    zones = [_zone(z) for z in root.sections("zones", [])]
+    planning = PlanningConfig()
+    if root.has("planning"):
+        pr = root.section("planning")
+        planning = PlanningConfig(
+            cell=pr.float("cell", 20.0, min=1.0, unit="m"),
+            w_hazard=pr.float("w_hazard", 1.0, min=0.0),
+            w_turn=pr.float("w_turn", 0.0, min=0.0),
+            margin=pr.float("margin", 150.0, min=0.0, unit="m"),
+        )
+        pr.done()
     target_ids = {t.id for t in targets}
-    tasks = []
-    for t in root.sections("tasks", min_len=1):
-        tid = t.str("id")
-        ttype = t.str("type", choices=TASK_TYPES)
-        target = t.str("target")
-        if target not in target_ids:
-            raise t.error("target", f"unknown target {target!r} (mission targets: {sorted(target_ids)})")
-        formation = _formation(t.section("formation"))
-        t.done()
-        tasks.append(TaskRequest(tid, ttype, target, formation))
+    tasks = [_task(t, target_ids, set(vehicles)) for t in root.sections("tasks", min_len=1)]
+    ids = [t.id for t in tasks]
+    if len(set(ids)) != len(ids):
+        raise root.error("tasks", f"duplicate task ids in {ids}")
     root.done()
-    return Mission(mid, str(file), desc, tuple(vehicles), tuple(targets), tuple(tasks))
+    return Mission(
+        mid, str(file), desc, tuple(vehicles), tuple(targets), tuple(tasks),
+        {v.id: v for v in infos}, tuple(zones), planning,
+    )  # fmt: skip
 
 
-def plan_formation_task(mission: Mission, task: TaskRequest, members: tuple[str, ...]) -> list[VehicleTask]:
-    """Assign one formation task to every member (the spine's plan: no auction yet)."""
+def formation_plan(mission: Mission, task: TaskRequest, members: tuple[str, ...]) -> FormationPlan:
+    """The bearing-circular formation of a track_target task flown by `members`."""
     f = task.formation
-    k = gain_for_radius(f.airspeed, f.radius)
-    plan = FormationPlan(
+    if f is None:
+        raise ValueError(f"task {task.id!r} ({task.type}) has no formation")
+    return FormationPlan(
         law=f.law,
         formation_id=f"{mission.id}/{task.id}",
         members=members,
         target_id=task.target,
         center=mission.target(task.target).position,
-        k=k,
+        k=gain_for_radius(f.airspeed, f.radius),
         rho=f.rho,
         omega_max=G * math.tan(math.radians(f.max_bank_deg)) / f.airspeed,
         altitude=f.altitude,
         airspeed=f.airspeed,
         radius=f.radius,
     )
+
+
+def plan_formation_task(mission: Mission, task: TaskRequest, members: tuple[str, ...]) -> list[VehicleTask]:
+    """Assign one formation task to every member."""
+    plan = formation_plan(mission, task, members)
     return [VehicleTask(v, task.id, task.type, task.target, plan) for v in members]
 
 
-__all__ = ["ConfigError", "Mission", "VehicleTask", "FormationPlan", "load_mission", "plan_formation_task"]
+__all__ = [
+    "ConfigError",
+    "FormationPlan",
+    "Mission",
+    "TaskRequest",
+    "VehicleInfo",
+    "VehicleTask",
+    "ZoneSpec",
+    "formation_plan",
+    "load_mission",
+    "plan_formation_task",
+]
