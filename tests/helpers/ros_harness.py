@@ -134,8 +134,8 @@ class Launcher:
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
-def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0) -> None:
-    """The two-MAV test team (tests/data/pair*.yaml): sim_bridge, level-1/2 stacks, mission planning."""
+def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0, mission: str = "pair_mission.yaml") -> None:
+    """The two-MAV test team (tests/data/pair*.yaml): sim_bridge, level-1/2 stacks, mission planning of `mission`."""
     sim_time = ("-p", "use_sim_time:=true")
     launcher.run(
         "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={DATA / 'pair.yaml'}",
@@ -147,7 +147,7 @@ def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0) -> None:
     )
     launcher.run(
         "uav_level3_planning", "mission_planning_agent", *sim_time,
-        "-p", f"mission_file:={DATA / 'pair_mission.yaml'}", name="l3",
+        "-p", f"mission_file:={DATA / mission}", name="l3",
     )  # fmt: skip
 
 

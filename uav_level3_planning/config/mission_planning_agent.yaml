@@ -3,5 +3,6 @@
 # Use: ros2 run uav_level3_planning mission_planning_agent --ros-args --params-file <this file>
 /**:
   ros__parameters:
-    mission_file: ""  # Mission YAML to plan at start-up (required for now)
-    auto_approve: true  # Approve proposed plans without the commander
+    mission_file: ""  # Mission YAML planned at start-up (empty: wait for /team/submit_mission)
+    auto_approve: true  # Approve proposed plans (initial and re-plans) without the commander
+    replan_on_fault: true  # Re-plan when a FaultReport requests it (vehicle lost) or clears

@@ -1,46 +1,85 @@
-"""mission_planning_agent (level 3, /team): mission -> plan -> approval -> tasks.
+"""mission_planning_agent (level 3, /team): mission -> plan -> approval -> tasks, and re-planning.
 
-Parameters  mission_file (mission YAML), auto_approve
-Publishes   /team/plan (TeamPlan, latched), /<id>/mission/task (TaskAssignment,
-            latched) for every vehicle once the plan is approved
-Service     /team/approve_plan (ApprovePlan): the commander approves or rejects
-Subscribes  /<id>/mission/status (TaskStatus) for progress logging
+Parameters  mission_file (mission YAML planned at start-up; "" = wait for
+            /team/submit_mission), auto_approve, replan_on_fault
+Publishes   /team/plan (TeamPlan, latched: every proposal, approval, rejection),
+            /<id>/mission/task (TaskAssignment, latched) for every vehicle once a
+            plan is approved
+Services    /team/submit_mission (SubmitMission: a mission YAML path),
+            /team/approve_plan (ApprovePlan: the commander approves or rejects)
+Subscribes  /<id>/state (positions for bids and routes), /<id>/mission/status
+            (progress; completed tasks are not planned again), /<id>/fdi/faults
+            (a fault whose report requests a re-plan takes the vehicle out: its
+            tasks are re-auctioned among the others; when it clears, the vehicle
+            is planned in again)
+
+The planning itself is core/planner.py (task library, auction, A*).
 """
 
 from __future__ import annotations
 
+import math
+
 from rclpy.node import Node
 
 from uav_level3_planning import names
-from uav_level3_planning.core.mission import VehicleTask, load_mission, plan_formation_task
+from uav_level3_planning.core.mission import ConfigError, Mission, load_mission
+from uav_level3_planning.core.planner import Plan, PlannedTask, plan_mission
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import AgentConfigError, run_agent
-from uav_team_msgs.msg import FormationSpec, Task, TaskAssignment, TaskStatus, TeamPlan
-from uav_team_msgs.srv import ApprovePlan
+from uav_team_msgs.msg import FaultReport, FormationSpec, Task, TaskAssignment, TaskStatus, TeamPlan, VehicleState
+from uav_team_msgs.srv import ApprovePlan, SubmitMission
 
 PARAMS = (
-    Param("mission_file", "", "Mission YAML to plan at start-up (required for now)"),
-    Param("auto_approve", True, "Approve proposed plans without the commander"),
+    Param("mission_file", "", "Mission YAML planned at start-up (empty: wait for /team/submit_mission)"),
+    Param("auto_approve", True, "Approve proposed plans (initial and re-plans) without the commander"),
+    Param("replan_on_fault", True, "Re-plan when a FaultReport requests it (vehicle lost) or clears"),
 )
 
+FAULT_NAMES = {
+    FaultReport.FAULT_ENGINE_OUT: "engine_out",
+    FaultReport.FAULT_SURFACE_STUCK: "surface_stuck",
+    FaultReport.FAULT_GPS_LOSS: "gps_loss",
+    FaultReport.FAULT_GPS_BIAS: "gps_bias",
+    FaultReport.FAULT_SENSOR_NOISE: "sensor_noise",
+    FaultReport.FAULT_COMM_LOSS: "comm_loss",
+    FaultReport.FAULT_HEARTBEAT_LOSS: "heartbeat_loss",
+    FaultReport.FAULT_BATTERY_LOW: "battery_low",
+}
 
-def task_msg(vt: VehicleTask) -> Task:
-    f = vt.formation
-    spec = FormationSpec(
-        law=f.law,
-        formation_id=f.formation_id,
-        members=list(f.members),
-        target_id=f.target_id,
-        has_center=True,
-        gain_names=["k", "rho", "omega_max"],
-        gain_values=[f.k, f.rho, f.omega_max],
-        altitude=f.altitude,
-        airspeed=f.airspeed,
-    )
-    spec.center.x, spec.center.y, spec.center.z = f.center
-    t = Task(task_id=vt.task_id, type=vt.type, target_id=vt.target_id, formation=spec)
-    t.point.x, t.point.y, t.point.z = f.center
-    t.radius, t.altitude, t.speed = f.radius, f.altitude, f.airspeed
+
+def _pt(x: float, y: float, z: float = 0.0):
+    from geometry_msgs.msg import Point
+
+    return Point(x=float(x), y=float(y), z=float(z))
+
+
+def task_msg(pt: PlannedTask) -> Task:
+    """One planned task as the Task message local mission planning executes."""
+    r = pt.task
+    t = Task(task_id=r.id, type=r.type, target_id=r.target, priority=float(r.priority))
+    t.required_capabilities = sorted(r.required)
+    t.altitude = float(r.altitude)
+    t.speed = float(r.speed)
+    t.duration = float(r.duration)
+    t.radius = float(r.radius)
+    alt = r.altitude if math.isfinite(r.altitude) else 0.0
+    t.route = [_pt(x, y, alt) for x, y in pt.route]
+    if r.type == "survey_area":
+        t.area = [_pt(x, y, alt) for x, y in r.area]
+    if r.point is not None:
+        t.point = _pt(r.point[0], r.point[1], alt)
+    f = pt.formation
+    if f is not None:
+        spec = FormationSpec(
+            law=f.law, formation_id=f.formation_id, members=list(f.members), target_id=f.target_id, has_center=True,
+            gain_names=["k", "rho", "omega_max"], gain_values=[f.k, f.rho, f.omega_max],
+            altitude=f.altitude, airspeed=f.airspeed,
+        )  # fmt: skip
+        spec.center.x, spec.center.y, spec.center.z = f.center
+        t.formation = spec
+        t.point = _pt(*f.center)
+        t.radius, t.altitude, t.speed = f.radius, f.altitude, f.airspeed
     return t
 
 
@@ -48,52 +87,111 @@ class MissionPlanningAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("mission_planning_agent", namespace=namespace)
         p = declare(self, PARAMS)
-        if not p["mission_file"]:
-            raise AgentConfigError("parameter mission_file is required (a mission YAML)")
-        self.mission = load_mission(p["mission_file"])
         self.auto_approve = p["auto_approve"]
+        self.replan_on_fault = p["replan_on_fault"]
+        self.mission: Mission | None = None
         self.revision = 0
+        self.plan: TeamPlan | None = None  # the latest proposal / decision
+        self.core_plan: Plan | None = None  # planner result behind self.plan
+        self.in_force: Plan | None = None  # the approved plan being flown
         self.status: dict[str, TaskStatus] = {}
+        self.positions: dict[str, tuple[float, float]] = {}
+        self.lost: dict[str, str] = {}  # vehicle -> why it is out of the plan
+        self.returning: set[str] = set()
+        self.completed: set[str] = set()
+        self._subs: list = []
+        self.pub_task: dict = {}
 
         self.pub_plan = self.create_publisher(TeamPlan, names.TEAM_PLAN, names.LATCHED_QOS)
-        self.pub_task = {
-            v: self.create_publisher(TaskAssignment, names.vehicle_topic(v, names.MISSION_TASK), names.LATCHED_QOS)
-            for v in self.mission.vehicles
-        }
-        for v in self.mission.vehicles:
-            self.create_subscription(
-                TaskStatus, names.vehicle_topic(v, names.MISSION_STATUS), self._on_status, names.COMMAND_QOS
-            )
         self.create_service(ApprovePlan, names.APPROVE_PLAN_SRV, self._on_approve)
-        self.plan = self._propose()
-        if self.auto_approve:
-            self._approve("auto-approved")
+        self.create_service(SubmitMission, names.SUBMIT_MISSION_SRV, self._on_submit)
+        if p["mission_file"]:
+            try:
+                mission = load_mission(p["mission_file"])
+            except (ConfigError, OSError) as e:
+                raise AgentConfigError(str(e)) from e
+            self._start(mission)
 
-    def _propose(self) -> TeamPlan:
+    # -- mission intake ---------------------------------------------------------------------------------------------
+    def _start(self, mission: Mission) -> None:
+        for s in self._subs:
+            self.destroy_subscription(s)
+        self._subs.clear()
+        self.mission = mission
+        self.lost.clear()
+        self.returning.clear()
+        self.completed.clear()
+        self.in_force = None
+        for v in mission.vehicles:
+            if v not in self.pub_task:
+                self.pub_task[v] = self.create_publisher(
+                    TaskAssignment, names.vehicle_topic(v, names.MISSION_TASK), names.LATCHED_QOS
+                )
+            self._subs += [
+                self.create_subscription(
+                    TaskStatus, names.vehicle_topic(v, names.MISSION_STATUS), self._on_status, names.COMMAND_QOS
+                ),
+                self.create_subscription(
+                    VehicleState, names.vehicle_topic(v, names.STATE), self._on_state, names.SENSOR_QOS
+                ),
+                self.create_subscription(
+                    FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), self._on_fault, names.EVENT_QOS
+                ),
+            ]
+        self._propose("initial")
+
+    def _on_submit(self, req: SubmitMission.Request, res: SubmitMission.Response) -> SubmitMission.Response:
+        if not req.mission_file:
+            res.accepted = False
+            res.message = "give the mission as a YAML file (mission_file); the message form is not supported yet"
+            return res
+        try:
+            mission = load_mission(req.mission_file)
+        except (ConfigError, OSError) as e:
+            res.accepted, res.message = False, str(e)
+            self.get_logger().error(f"mission refused: {e}")
+            return res
+        self._start(mission)
+        res.accepted = True
+        res.plan_id = self.plan.plan_id if self.plan else ""
+        res.message = f"mission {mission.id}: plan r{self.revision} proposed" + (
+            " and auto-approved" if self.auto_approve else ", awaiting approval on /team/approve_plan"
+        )
+        return res
+
+    # -- planning -----------------------------------------------------------------------------------------------------
+    def _propose(self, reason: str) -> None:
         m = self.mission
+        available = [v for v in m.vehicles if v not in self.lost]
+        core = plan_mission(
+            m, self.positions, available=available, returning=self.returning, completed=self.completed,
+            previous=self.in_force,
+        )  # fmt: skip
         self.revision += 1
         plan = TeamPlan(
-            plan_id=m.id, revision=self.revision, mission_id=m.id, state=TeamPlan.STATE_PROPOSED, reason="initial"
-        )
+            plan_id=m.id, revision=self.revision, mission_id=m.id, state=TeamPlan.STATE_PROPOSED, reason=reason,
+            total_cost=float(core.total_cost),
+        )  # fmt: skip
         plan.header.stamp = self.get_clock().now().to_msg()
-        for task in m.tasks[:1]:
-            for vt in plan_formation_task(m, task, m.vehicles):
-                a = TaskAssignment(
-                    plan_id=plan.plan_id, plan_revision=plan.revision, vehicle_id=vt.vehicle_id, tasks=[task_msg(vt)]
-                )
-                a.header.stamp = plan.header.stamp
-                plan.assignments.append(a)
+        for v in m.vehicles:
+            a = TaskAssignment(plan_id=plan.plan_id, plan_revision=plan.revision, vehicle_id=v)
+            a.tasks = [task_msg(pt) for pt in core.assignments.get(v, ())]
+            a.header.stamp = plan.header.stamp
+            plan.assignments.append(a)
+        self.plan, self.core_plan = plan, core
         self.pub_plan.publish(plan)
-        self.get_logger().info(
-            f"proposed plan {plan.plan_id} r{plan.revision}: {len(plan.assignments)} vehicles, "
-            f"task '{m.tasks[0].id}' ({m.tasks[0].formation.law}, R={m.tasks[0].formation.radius:g} m)"
-        )
-        return plan
+        tasks = ", ".join(f"{v}: {'+'.join(core.tasks_of(v)) or '-'}" for v in m.vehicles)
+        self.get_logger().info(f"proposed plan {plan.plan_id} r{plan.revision} ({reason}): {tasks}")
+        for tid, why in core.unassigned:
+            self.get_logger().warn(f"plan r{plan.revision}: task '{tid}' not (fully) assigned: {why}")
+        if self.auto_approve:
+            self._approve("auto-approved")
 
     def _approve(self, why: str) -> None:
         self.plan.state = TeamPlan.STATE_APPROVED
         self.plan.header.stamp = self.get_clock().now().to_msg()
         self.pub_plan.publish(self.plan)
+        self.in_force = self.core_plan
         for a in self.plan.assignments:
             self.pub_task[a.vehicle_id].publish(a)
         self.get_logger().info(
@@ -101,7 +199,9 @@ class MissionPlanningAgent(Node):
         )
 
     def _on_approve(self, req: ApprovePlan.Request, res: ApprovePlan.Response) -> ApprovePlan.Response:
-        if req.plan_id != self.plan.plan_id or req.revision != self.plan.revision:
+        if self.plan is None:
+            res.success, res.message = False, "no plan: submit a mission first"
+        elif req.plan_id != self.plan.plan_id or req.revision != self.plan.revision:
             res.success = False
             res.message = f"no such proposal: current is {self.plan.plan_id} r{self.plan.revision}"
         elif self.plan.state != TeamPlan.STATE_PROPOSED:
@@ -115,14 +215,38 @@ class MissionPlanningAgent(Node):
         else:
             self.plan.state = TeamPlan.STATE_REJECTED
             self.pub_plan.publish(self.plan)
+            self.get_logger().info(f"plan r{self.plan.revision} rejected by the commander ({req.comment or '-'})")
             res.success, res.message = True, "rejected"
         return res
+
+    # -- inputs -------------------------------------------------------------------------------------------------------
+    def _on_state(self, msg: VehicleState) -> None:
+        x, y = msg.pose.position.x, msg.pose.position.y
+        if math.isfinite(x) and math.isfinite(y):
+            self.positions[msg.vehicle_id] = (x, y)
 
     def _on_status(self, msg: TaskStatus) -> None:
         old = self.status.get(msg.vehicle_id)
         self.status[msg.vehicle_id] = msg
-        if old is None or old.state != msg.state:
+        if msg.state == TaskStatus.STATE_COMPLETED and msg.task_id:
+            self.completed.add(msg.task_id)
+        if old is None or old.state != msg.state or old.task_id != msg.task_id:
             self.get_logger().info(f"{msg.vehicle_id}: task '{msg.task_id}' state {msg.state} ({msg.current_order})")
+
+    def _on_fault(self, msg: FaultReport) -> None:
+        v = msg.vehicle_id
+        if self.mission is None or v not in self.mission.vehicles or not self.replan_on_fault:
+            return
+        name = FAULT_NAMES.get(msg.fault, f"fault {msg.fault}")
+        if msg.active and msg.replan_requested and v not in self.lost:
+            if msg.action == FaultReport.ACTION_RETURN:
+                self.returning.add(v)
+            self.lost[v] = name
+            self._propose(f"{name} {v}")
+        elif not msg.active and self.lost.get(v) == name:
+            del self.lost[v]
+            self.returning.discard(v)
+            self._propose(f"{name} cleared {v}")
 
 
 def main(args=None) -> int:
