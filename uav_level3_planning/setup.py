@@ -35,6 +35,7 @@ setup(
             "mission_planning_agent = uav_level3_planning.nodes.mission_planning_agent:main",
             "knowledge_fusion_agent = uav_level3_planning.nodes.knowledge_fusion_agent:main",
             "level3_stack = uav_level3_planning.nodes.level3_stack:main",
+            "commander = uav_level3_planning.nodes.commander:main",
         ],
     },
 )

@@ -6,3 +6,4 @@
     mission_file: ""  # Mission YAML planned at start-up (empty: wait for /team/submit_mission)
     auto_approve: true  # Approve proposed plans (initial and re-plans) without the commander
     replan_on_fault: true  # Re-plan when a FaultReport requests it (vehicle lost) or clears
+    position_wait: 3.0  # Wall time to wait for every vehicle's position before the first plan [s], range [0.0, 60.0]

@@ -5,6 +5,7 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     BEARINGS,
     COMMAND_QOS,
     EVENT_QOS,
+    EXECUTE_MISSION_ACTION,
     FDI_FAULTS,
     LATCHED_QOS,
     MISSION_STATUS,
@@ -12,7 +13,9 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     SENSOR_QOS,
     STATE,
     SUBMIT_MISSION_SRV,
+    TEAM_PERFORMANCE,
     TEAM_PLAN,
+    TEAM_QOS,
     TEAM_TRACKS,
     vehicle_topic,
 )

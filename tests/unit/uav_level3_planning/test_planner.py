@@ -116,3 +116,13 @@ def test_bad_missions_are_refused_naming_the_key(tmp_path, edit, where):
     with pytest.raises(ConfigError) as e:
         load_mission(f)
     assert f"{f}: {where}" in str(e.value)
+
+
+def test_formation_slots_and_standing_tasks_are_assigned_jointly_and_a_formation_outranks_a_watch():
+    m = load_mission(Path(__file__).parents[2] / "data" / "pair_replan_mission.yaml")
+    pos = {"uav1": (-300.0, 60.0), "uav2": (300.0, -60.0)}
+    plan = plan_mission(m, pos)
+    assert plan.tasks_of("uav1") == ("orbit_t1",) and plan.tasks_of("uav2") == ("watch_w1",)  # 600 s-m, not 950
+    new = plan_mission(m, pos, available=["uav2"], previous=plan)
+    assert new.tasks_of("uav2") == ("orbit_t1",) and new.members["orbit_t1"] == ("uav2",)
+    assert [t for t, _ in new.unassigned] == ["watch_w1"]

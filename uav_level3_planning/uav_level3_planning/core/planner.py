@@ -270,61 +270,68 @@ def plan_mission(
         [*pos.values(), *homes.values(), *locs.values(), *centres, *(p for pat in patterns.values() for p in pat)],
     )
 
-    # 1. team tasks
+    # 1.-2. team tasks and standing tasks (orbit / escort without a duration never end) need dedicated vehicles.
+    # A formation of `members: 0` takes every capable vehicle first; the slots of sized formations and the
+    # standing tasks are then filled together by an optimal assignment on transit time (scipy's Hungarian
+    # method), a vehicle keeping its previous task at no cost. With fewer vehicles than slots, the lower
+    # priority rows go first (at equal priority a formation slot outranks a standing task).
     busy: set[str] = set()
-    for task in mission.tasks:
-        if task.type not in TEAM_TASK_TYPES or task.id in done:
-            continue
-        capable = [v for v in avail if v not in busy and task.required <= mission.info(v).capabilities]
-        keep = [v for v in (previous.members.get(task.id, ()) if previous else ()) if v in capable]
-        centre = mission.target(task.target).position[:2]
-        rest = sorted((v for v in capable if v not in keep), key=lambda v: math.dist(pos[v], centre))
-        want = task.members or len(capable)
-        members = tuple(sorted(keep + rest[: max(0, want - len(keep))], key=mission.vehicles.index))
-        if not members:
-            why = f"needs {sorted(task.required)}" if task.required else "no vehicle free"
-            unassigned.append((task.id, f"no available vehicle for the formation ({why})"))
-            continue
-        if len(members) < want:
-            unassigned.append(
-                (task.id, f"only {len(members)} of {want} formation members available (flying with them)")
-            )
-        members_of[task.id] = members
-        busy.update(members)
-        fp = formation_plan(mission, task, members)
-        for v in members:
-            assignments[v].append(PlannedTask(task, rmap.leg(pos[v], centre)[1], formation=fp))
-
-    # 2. standing tasks (orbit / escort without a duration never end): one dedicated vehicle each, chosen by an
-    # optimal assignment on transit time (scipy's Hungarian method); a kept owner stays if still available
+    team = [t for t in mission.tasks if t.type in TEAM_TASK_TYPES and t.id not in done]
     standing = [t for t in singles if t.type in ("orbit_point", "escort") and t.duration == 0]
+    singles = [t for t in singles if t not in standing]
+    members: dict[str, list[str]] = {t.id: [] for t in team}
+    for task in (t for t in team if t.members == 0):
+        members[task.id] = [v for v in avail if v not in busy and task.required <= mission.info(v).capabilities]
+        busy.update(members[task.id])
+    prev_owner: dict[str, set[str]] = {}
+    if previous is not None:
+        for v, ts in previous.assignments.items():
+            for pt in ts:
+                prev_owner.setdefault(pt.task.id, set()).add(v)
+    where = {t.id: mission.target(t.target).position[:2] for t in team}
+    where.update({t.id: locs[t.id] for t in standing})
+    rows = [(t, k) for t in team if t.members > 0 for k in range(t.members)] + [(t, 0) for t in standing]
+    rows.sort(key=lambda r: (-r[0].priority, r[0].type not in TEAM_TASK_TYPES, r[1]))
     free = [v for v in avail if v not in busy]
-    if standing:
-        prev_owner = {}
-        if previous is not None:
-            prev_owner = {p.task.id: v for v, ts in previous.assignments.items() for p in ts}
-        cost = np.full((len(standing), len(free)), 1e12)
-        for i, t in enumerate(standing):
+    capable_rows = [r for r in rows if any(r[0].required <= mission.info(v).capabilities for v in free)]
+    rows = capable_rows[: len(free)]
+    if rows:
+        cost = np.full((len(rows), len(free)), 1e12)
+        for i, (t, _) in enumerate(rows):
             for j, v in enumerate(free):
                 info = mission.info(v)
                 if t.required <= info.capabilities:
-                    d = rmap.distance(pos[v], locs[t.id])
+                    d = rmap.distance(pos[v], where[t.id])
                     if math.isfinite(d):
-                        cost[i, j] = d / info.speed * (0.0 if prev_owner.get(t.id) == v else 1.0)
-        rows, cols = linear_sum_assignment(cost) if free else ((), ())
-        for i, j in zip(rows, cols, strict=True):
+                        cost[i, j] = 0.0 if v in prev_owner.get(t.id, ()) else d / info.speed
+        for i, j in zip(*linear_sum_assignment(cost), strict=True):
             if cost[i, j] >= 1e12:
                 continue
-            v, t = free[j], standing[i]
-            assignments[v].append(PlannedTask(t, rmap.leg(pos[v], locs[t.id])[1]))
+            t, v = rows[i][0], free[j]
             busy.add(v)
-        placed = {p.task.id for ts in assignments.values() for p in ts}
-        for t in standing:
-            if t.id not in placed:
-                unassigned.append(
-                    (t.id, f"no free vehicle with {sorted(t.required) or 'any capability'} for a standing task")
-                )
-        singles = [t for t in singles if t not in standing]
+            if t.type in TEAM_TASK_TYPES:
+                members[t.id].append(v)
+            else:
+                assignments[v].append(PlannedTask(t, rmap.leg(pos[v], where[t.id])[1]))
+    for task in team:
+        got = tuple(sorted(members[task.id], key=mission.vehicles.index))
+        want = task.members or len(got)
+        if not got:
+            why = f"needs {sorted(task.required)}" if task.required else "no vehicle free"
+            unassigned.append((task.id, f"no available vehicle for the formation ({why})"))
+            continue
+        if len(got) < want:
+            unassigned.append((task.id, f"only {len(got)} of {want} formation members available (flying with them)"))
+        members_of[task.id] = got
+        fp = formation_plan(mission, task, got)
+        for v in got:
+            assignments[v].append(PlannedTask(task, rmap.leg(pos[v], where[task.id])[1], formation=fp))
+    placed = {p.task.id for ts in assignments.values() for p in ts}
+    for t in standing:
+        if t.id not in placed:
+            unassigned.append(
+                (t.id, f"no free vehicle with {sorted(t.required) or 'any capability'} for a standing task")
+            )
 
     # 3. finite single tasks by auction
     bidders = [v for v in avail if v not in busy]

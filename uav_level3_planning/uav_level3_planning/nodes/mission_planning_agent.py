@@ -19,14 +19,19 @@ The planning itself is core/planner.py (task library, auction, A*).
 from __future__ import annotations
 
 import math
+import time
 
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 
 from uav_level3_planning import names
-from uav_level3_planning.core.mission import ConfigError, Mission, load_mission
+from uav_level3_planning.core.mission import ConfigError, Mission, TaskRequest, load_mission
 from uav_level3_planning.core.planner import Plan, PlannedTask, plan_mission
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import AgentConfigError, run_agent
+from uav_team_msgs.action import ExecuteMission
 from uav_team_msgs.msg import FaultReport, FormationSpec, Task, TaskAssignment, TaskStatus, TeamPlan, VehicleState
 from uav_team_msgs.srv import ApprovePlan, SubmitMission
 
@@ -34,6 +39,7 @@ PARAMS = (
     Param("mission_file", "", "Mission YAML planned at start-up (empty: wait for /team/submit_mission)"),
     Param("auto_approve", True, "Approve proposed plans (initial and re-plans) without the commander"),
     Param("replan_on_fault", True, "Re-plan when a FaultReport requests it (vehicle lost) or clears"),
+    Param("position_wait", 3.0, "Wall time to wait for every vehicle's position before the first plan", "s", 0.0, 60.0),
 )
 
 FAULT_NAMES = {
@@ -89,6 +95,8 @@ class MissionPlanningAgent(Node):
         p = declare(self, PARAMS)
         self.auto_approve = p["auto_approve"]
         self.replan_on_fault = p["replan_on_fault"]
+        self.position_wait = p["position_wait"]
+        self._planned = True
         self.mission: Mission | None = None
         self.revision = 0
         self.plan: TeamPlan | None = None  # the latest proposal / decision
@@ -105,6 +113,15 @@ class MissionPlanningAgent(Node):
         self.pub_plan = self.create_publisher(TeamPlan, names.TEAM_PLAN, names.LATCHED_QOS)
         self.create_service(ApprovePlan, names.APPROVE_PLAN_SRV, self._on_approve)
         self.create_service(SubmitMission, names.SUBMIT_MISSION_SRV, self._on_submit)
+        self.homes: dict[str, tuple[float, float]] = {}  # first position seen: where an abort sends the vehicle
+        self._goal = None  # the ExecuteMission goal being run
+        self._goal_done: Future | None = None
+        ActionServer(
+            self, ExecuteMission, names.EXECUTE_MISSION_ACTION, execute_callback=self._execute,
+            goal_callback=self._on_goal, cancel_callback=lambda _gh: CancelResponse.ACCEPT,
+        )  # fmt: skip
+        self.create_timer(1.0, self._progress)
+        self.create_timer(0.1, self._try_initial, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if p["mission_file"]:
             try:
                 mission = load_mission(p["mission_file"])
@@ -138,6 +155,23 @@ class MissionPlanningAgent(Node):
                     FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), self._on_fault, names.EVENT_QOS
                 ),
             ]
+        # plan once every vehicle's position is known (bids and routes start there), or after `position_wait`
+        self._planned = False
+        self._wait_until = time.monotonic() + self.position_wait
+        self._try_initial()
+
+    def _try_initial(self) -> None:
+        if self._planned or self.mission is None:
+            return
+        missing = [v for v in self.mission.vehicles if v not in self.positions]
+        if missing and time.monotonic() < self._wait_until:
+            return
+        if missing:
+            self.get_logger().warn(
+                f"planning without positions of {', '.join(missing)} (no state within {self.position_wait:g} s):"
+                " their homes from the mission, else the origin, are used"
+            )
+        self._planned = True
         self._propose("initial")
 
     def _on_submit(self, req: SubmitMission.Request, res: SubmitMission.Response) -> SubmitMission.Response:
@@ -153,9 +187,9 @@ class MissionPlanningAgent(Node):
             return res
         self._start(mission)
         res.accepted = True
-        res.plan_id = self.plan.plan_id if self.plan else ""
-        res.message = f"mission {mission.id}: plan r{self.revision} proposed" + (
-            " and auto-approved" if self.auto_approve else ", awaiting approval on /team/approve_plan"
+        res.plan_id = mission.id
+        res.message = f"mission {mission.id} accepted: the plan is proposed on {names.TEAM_PLAN} " + (
+            "and auto-approved" if self.auto_approve else "and awaits approval on /team/approve_plan"
         )
         return res
 
@@ -219,11 +253,79 @@ class MissionPlanningAgent(Node):
             res.success, res.message = True, "rejected"
         return res
 
+    # -- execution (action /team/execute_mission; cancelling it aborts the mission) -------------------------------------
+    def _on_goal(self, goal: ExecuteMission.Goal) -> GoalResponse:
+        ok = (
+            self.plan is not None
+            and self.plan.state in (TeamPlan.STATE_APPROVED, TeamPlan.STATE_EXECUTING)
+            and goal.plan_id in ("", self.plan.plan_id)
+            and self._goal is None
+        )
+        if not ok:
+            self.get_logger().warn(
+                f"execute_mission '{goal.plan_id}' refused: no approved plan of that id, or one running"
+            )
+        return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
+
+    async def _execute(self, gh) -> ExecuteMission.Result:
+        self._goal, self._goal_done = gh, Future()
+        self.plan.state = TeamPlan.STATE_EXECUTING
+        self.pub_plan.publish(self.plan)
+        self.get_logger().info(f"executing plan {self.plan.plan_id} r{self.plan.revision}")
+        return await self._goal_done
+
+    def _finite_tasks(self) -> list[str]:
+        return [
+            t.id
+            for t in self.mission.tasks
+            if t.type in ("survey_area", "goto") or (t.duration > 0 and t.type != "return")
+        ]
+
+    def _progress(self) -> None:
+        gh = self._goal
+        if gh is None or self._goal_done is None:
+            return
+        finite = self._finite_tasks()
+        done = [t for t in finite if t in self.completed]
+        res = ExecuteMission.Result(tasks_completed=len(done), tasks_total=len(finite))
+        if gh.is_cancel_requested:
+            self._abort("aborted by the commander")
+            gh.canceled()
+            res.success, res.message = False, "aborted: every vehicle returns"
+        elif finite and len(done) == len(finite):
+            self.plan.state = TeamPlan.STATE_COMPLETED
+            self.pub_plan.publish(self.plan)
+            gh.succeed()
+            res.success, res.message = True, f"all {len(finite)} tasks completed"
+        else:
+            fb = ExecuteMission.Feedback(plan_id=self.plan.plan_id, revision=self.plan.revision)
+            fb.tasks_completed, fb.tasks_total = len(done), len(finite)
+            fb.progress = len(done) / len(finite) if finite else 0.0
+            fb.last_event = self.plan.reason
+            gh.publish_feedback(fb)
+            return
+        self.get_logger().info(f"plan {self.plan.plan_id}: {res.message}")
+        self._goal = None
+        self._goal_done.set_result(res)
+
+    def _abort(self, why: str) -> None:
+        self.plan.state = TeamPlan.STATE_ABORTED
+        self.plan.reason = why
+        self.plan.header.stamp = self.get_clock().now().to_msg()
+        for a in self.plan.assignments:
+            home = self.homes.get(a.vehicle_id) or self.mission.info(a.vehicle_id).home or (0.0, 0.0)
+            a.tasks = [task_msg(PlannedTask(TaskRequest(f"return_{a.vehicle_id}", "return", point=home), (home,)))]
+            a.plan_revision = self.plan.revision
+            self.pub_task[a.vehicle_id].publish(a)
+        self.pub_plan.publish(self.plan)
+        self.get_logger().warn(f"plan {self.plan.plan_id} r{self.plan.revision} {why}: every vehicle returns")
+
     # -- inputs -------------------------------------------------------------------------------------------------------
     def _on_state(self, msg: VehicleState) -> None:
         x, y = msg.pose.position.x, msg.pose.position.y
         if math.isfinite(x) and math.isfinite(y):
             self.positions[msg.vehicle_id] = (x, y)
+            self.homes.setdefault(msg.vehicle_id, (x, y))
 
     def _on_status(self, msg: TaskStatus) -> None:
         old = self.status.get(msg.vehicle_id)
