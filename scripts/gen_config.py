@@ -28,7 +28,13 @@ AGENTS = {
         "local_mission_planning_agent",
         "fdi_agent",
     ],
-    "uav_level3_planning": ["mission_planning_agent", "knowledge_fusion_agent"],
+    "uav_level3_planning": [
+        "mission_planning_agent",
+        "knowledge_fusion_agent",
+        "global_situation_awareness_agent",
+        "performance_measurement_agent",
+        "qos_assessment_agent",
+    ],
 }
 
 

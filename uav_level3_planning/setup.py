@@ -36,6 +36,9 @@ setup(
             "knowledge_fusion_agent = uav_level3_planning.nodes.knowledge_fusion_agent:main",
             "level3_stack = uav_level3_planning.nodes.level3_stack:main",
             "commander = uav_level3_planning.nodes.commander:main",
+            "performance_measurement_agent = uav_level3_planning.nodes.performance_measurement_agent:main",
+            "qos_assessment_agent = uav_level3_planning.nodes.qos_assessment_agent:main",
+            "global_situation_awareness_agent = uav_level3_planning.nodes.global_situation_awareness_agent:main",
         ],
     },
 )

@@ -1,7 +1,7 @@
 """network_emulator between /team/comm/broadcast and every /<id>/comm/rx, on wall time.
 
 1000 broadcasts from two senders (100/s) through the running node: the loss and latency the
-receivers measure are the configured ones within 10 %, and /team/qos reports the same.
+receivers measure are the configured ones within 10 %, and /sim/network/stats reports the same.
 Then range and a partition set at run time through the parameter service.
 """
 
@@ -90,7 +90,7 @@ def test_measured_loss_and_latency_match_the_configured_values_and_team_qos_repo
         name="net",
     )
     received: dict[str, list] = {}
-    reports = probe.subscribe(LinkQualityArray, names.TEAM_QOS, names.COMMAND_QOS)
+    reports = probe.subscribe(LinkQualityArray, names.SIM_NETWORK_STATS, names.COMMAND_QOS)
     pub = _wire_up(probe, received, VEHICLES)
     positions = {"uav1": (0.0, 0.0, 100.0), "uav2": (300.0, 0.0, 100.0)}
 
@@ -133,7 +133,7 @@ def test_measured_loss_and_latency_match_the_configured_values_and_team_qos_repo
     late = [x for x in latencies if x > LATENCY + JITTER + 0.02]
     assert len(late) <= 0.05 * len(latencies), f"{len(late)} of {len(latencies)} later than {LATENCY + JITTER + 0.02} s"
 
-    # What /team/qos reports: the same links, loss and latency, and the rates of what went through.
+    # What /sim/network/stats reports: the same links, loss and latency, and the rates of what went through.
     n_reports = len(reports)
     probe.spin_until(lambda: len(reports) > n_reports, timeout=5.0, what="a /team/qos report after the run")
     report = {(q.from_id, q.to_id): q for q in reports[-1].links}

@@ -2,12 +2,15 @@
 
 from uav_team_common.names import (  # noqa: F401  (re-exported)
     APPROVE_PLAN_SRV,
+    AUTOPILOT_STATUS,
     BEARINGS,
+    COMM_NEIGHBORS,
     COMMAND_QOS,
     EVENT_QOS,
     EXECUTE_MISSION_ACTION,
     FDI_FAULTS,
     LATCHED_QOS,
+    LOCAL_SITUATION,
     MISSION_STATUS,
     MISSION_TASK,
     SENSOR_QOS,
@@ -16,6 +19,7 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     TEAM_PERFORMANCE,
     TEAM_PLAN,
     TEAM_QOS,
+    TEAM_SITUATION,
     TEAM_TRACKS,
     vehicle_topic,
 )

@@ -86,6 +86,7 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, COMMAND_QOS
 TEAM_MARKERS = "/team/markers"  # visualization_msgs/MarkerArray, COMMAND_QOS
 SIM_GROUND_TRUTH = "/sim/ground_truth"  # uav_team_msgs/TrackArray, SENSOR_QOS
 SIM_FAULTS = "/sim/faults"  # uav_team_msgs/FaultReport: ground truth of injected faults, EVENT_QOS
+SIM_NETWORK_STATS = "/sim/network/stats"  # uav_team_msgs/LinkQualityArray: the emulator's ground-truth link statistics
 
 SUBMIT_MISSION_SRV = "/team/submit_mission"
 APPROVE_PLAN_SRV = "/team/approve_plan"

@@ -6,10 +6,20 @@
 Parameters given this way reach every agent of the stack (each declares its own).
 """
 
+from uav_level3_planning.nodes.global_situation_awareness_agent import GlobalSituationAwarenessAgent
 from uav_level3_planning.nodes.knowledge_fusion_agent import KnowledgeFusionAgent
 from uav_level3_planning.nodes.mission_planning_agent import MissionPlanningAgent
+from uav_level3_planning.nodes.performance_measurement_agent import PerformanceMeasurementAgent
+from uav_level3_planning.nodes.qos_assessment_agent import QosAssessmentAgent
 from uav_team_common.runtime import run_team
 
 
 def main(args=None) -> int:
-    return run_team("level3_stack", [MissionPlanningAgent, KnowledgeFusionAgent], args)
+    agents = [
+        MissionPlanningAgent,
+        KnowledgeFusionAgent,
+        GlobalSituationAwarenessAgent,
+        PerformanceMeasurementAgent,
+        QosAssessmentAgent,
+    ]
+    return run_team("level3_stack", agents, args)

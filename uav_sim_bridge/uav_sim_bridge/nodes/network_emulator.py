@@ -7,12 +7,12 @@ Subscribes  /team/comm/broadcast (TeamBroadcast, best effort): what each vehicle
 Publishes   /<id>/comm/rx (TeamBroadcast, best effort): what vehicle <id> receives - every other
             vehicle's broadcast, unchanged, after range, partition, loss, bandwidth and latency
             (the model: uav_sim_bridge/network.py)
-            /team/qos (LinkQualityArray, reliable): measured statistics of every directed link
+            /sim/network/stats (LinkQualityArray, reliable): ground-truth statistics of every directed link
             at `stats_rate`, over the last `stats_window` seconds
 
 Vehicles are the `vehicles` parameter plus every sender seen. Each delayed message goes
 out when the node clock (sim time under the simulator) reaches its delivery time: one
-timer, re-armed for the earliest message in flight. The latency in /team/qos is the
+timer, re-armed for the earliest message in flight. The latency in /sim/network/stats is the
 measured one, from this node's reception to its publication.
 Partitions: `partition_schedule` (times from the emulator's time origin: 0 of sim
 time, or the node's start on wall time) and `partitions`, which - like the link
@@ -75,7 +75,7 @@ PARAMS = (
         "Timed partitions 'START END GROUPS', e.g. '30 60 uav1|uav2,uav3' (s from the time origin; END may be inf)",
     ),
     Param("seed", 0, "Seed of the loss and latency draws (one stream per link)", "", 0, 2**31 - 1),
-    Param("stats_rate", 1.0, "Rate of /team/qos", "Hz", 0.01, 100.0),
+    Param("stats_rate", 1.0, "Rate of /sim/network/stats", "Hz", 0.01, 100.0),
     Param("stats_window", 5.0, "Sliding window of the link statistics", "s", 0.1, 3600.0),
     Param(
         "connected_timeout", 1.0, "A link is connected while its last delivery is at most this old", "s", 0.01, 3600.0
@@ -141,7 +141,7 @@ class NetworkEmulator(Node):
         for v in self.model.vehicles:
             self._rx_pub(v)
         self.unnamed = 0
-        self.pub_qos = self.create_publisher(LinkQualityArray, names.TEAM_QOS, names.COMMAND_QOS)
+        self.pub_qos = self.create_publisher(LinkQualityArray, names.SIM_NETWORK_STATS, names.COMMAND_QOS)
         self.create_subscription(TeamBroadcast, names.TEAM_BROADCAST, self._on_broadcast, BROADCAST_IN_QOS, raw=True)
         self.delivery_timer = self.create_timer(1.0, self._on_delivery_timer, autostart=False)
         self.create_timer(1.0 / p["stats_rate"], self._publish_stats)
