@@ -5,3 +5,6 @@
   ros__parameters:
     status_rate: 1.0  # Rate of mission/status reports [Hz], range [0.01, 50.0]
     order_retry: 1.0  # Retry period for an order level 1 has not acknowledged [s], range [0.05, 60.0]
+    arrive_radius: 30.0  # A route waypoint counts as reached within this horizontal distance [m], range [0.5, 10000.0]
+    orbit_radius: 60.0  # Orbit radius of an orbit_point task that gives none [m], range [1.0, 10000.0]
+    step_rate: 2.0  # Rate of the task state machine [Hz], range [0.1, 50.0]

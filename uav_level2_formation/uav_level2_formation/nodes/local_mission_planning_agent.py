@@ -1,25 +1,43 @@
-"""local_mission_planning_agent: the assigned task -> formation spec and level-1 orders.
+"""local_mission_planning_agent: the assigned tasks -> formation spec and level-1 orders, task status.
 
-Subscribes  mission/task (TaskAssignment, latched; from level 3)
-Publishes   formation/spec (FormationSpec, latched), mission/status (TaskStatus, 1 Hz)
-Calls       vehicle_control/command (VehicleCommand): follow_guidance for a
-            formation task, hold when the assignment has no task
+Subscribes  mission/task (TaskAssignment, latched; from level 3), state (VehicleState:
+            waypoint progress)
+Publishes   formation/spec (FormationSpec, latched), mission/status (TaskStatus at
+            `status_rate`, and at once when a task completes)
+Calls       vehicle_control/command (VehicleCommand): the order sequence of each task of
+            the task library (uav_level2_formation/task_executor.py): follow_guidance for
+            a formation, goto along the planned route for goto / survey, goto then orbit
+            for orbit_point, rtl for return; hold when the assignment has no task
+A new assignment replaces the old one (a task completed earlier is not flown again).
 """
 
 from __future__ import annotations
 
+import math
+
 from rclpy.node import Node
 
 from uav_level2_formation import names
+from uav_level2_formation.task_executor import FOLLOW, Order, TaskExecutor, TaskSpec
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import FormationSpec, Task, TaskAssignment, TaskStatus
+from uav_team_msgs.msg import FormationSpec, Task, TaskAssignment, TaskStatus, VehicleState
 from uav_team_msgs.srv import VehicleCommand
 
 PARAMS = (
     Param("status_rate", 1.0, "Rate of mission/status reports", "Hz", 0.01, 50.0),
     Param("order_retry", 1.0, "Retry period for an order level 1 has not acknowledged", "s", 0.05, 60.0),
+    Param("arrive_radius", 30.0, "A route waypoint counts as reached within this horizontal distance", "m", 0.5, 1e4),
+    Param("orbit_radius", 60.0, "Orbit radius of an orbit_point task that gives none", "m", 1.0, 1e4),
+    Param("step_rate", 2.0, "Rate of the task state machine", "Hz", 0.1, 50.0),
 )
+
+
+def task_spec(t: Task) -> TaskSpec:
+    return TaskSpec(
+        t.task_id, t.type, tuple((p.x, p.y, p.z) for p in t.route), (t.point.x, t.point.y, t.point.z),
+        t.radius, t.altitude, t.speed, t.duration, bool(t.formation.law),
+    )  # fmt: skip
 
 
 class LocalMissionPlanningAgent(Node):
@@ -35,40 +53,75 @@ class LocalMissionPlanningAgent(Node):
         self.order_pending = False
         self.started_at: float | None = None
 
+        self.executor_ = TaskExecutor(arrive_radius=p["arrive_radius"], orbit_radius=p["orbit_radius"])
+        self.request: Order | None = None  # the order being given (with its fields)
+        self.position: tuple[float, float] | None = None
+        self.spec_for = ""  # task id whose formation spec is published
+
         self.pub_spec = self.create_publisher(FormationSpec, names.FORMATION_SPEC, names.LATCHED_QOS)
         self.pub_status = self.create_publisher(TaskStatus, names.MISSION_STATUS, names.COMMAND_QOS)
         self.create_subscription(TaskAssignment, names.MISSION_TASK, self._on_assignment, names.LATCHED_QOS)
+        self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.cli = self.create_client(VehicleCommand, names.VEHICLE_COMMAND_SRV)
         self.create_timer(1.0 / p["status_rate"], self._report)
         self.create_timer(p["order_retry"], self._send_order)
+        self.create_timer(1.0 / p["step_rate"], self._step)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_state(self, m: VehicleState) -> None:
+        x, y = m.pose.position.x, m.pose.position.y
+        if math.isfinite(x) and math.isfinite(y):
+            self.position = (x, y)
 
     def _on_assignment(self, msg: TaskAssignment) -> None:
         if msg.vehicle_id and msg.vehicle_id != self.vehicle_id:
             self.get_logger().error(f"rejected assignment for '{msg.vehicle_id}' received by {self.vehicle_id}")
             return
         self.assignment = msg
-        self.task = msg.tasks[0] if msg.tasks else None
-        self.started_at = self.get_clock().now().nanoseconds * 1e-9
-        if self.task is None:
-            self.pub_spec.publish(FormationSpec(formation_id=f"{msg.plan_id}/none"))
-            self._order(VehicleCommand.Request.ORDER_HOLD)
-            self.get_logger().info(f"plan {msg.plan_id} r{msg.plan_revision}: no task, holding")
-            return
-        t = self.task
-        self.state = TaskStatus.STATE_ACTIVE
-        if t.formation.law:
-            self.pub_spec.publish(t.formation)
-            self._order(VehicleCommand.Request.ORDER_FOLLOW_GUIDANCE)
-        else:
-            self.pub_spec.publish(FormationSpec(formation_id=f"{msg.plan_id}/{t.task_id}"))
-            self._order(VehicleCommand.Request.ORDER_HOLD)
-        self.get_logger().info(
-            f"plan {msg.plan_id} r{msg.plan_revision}: task '{t.task_id}' ({t.type}) "
-            f"law '{t.formation.law or 'none'}' target '{t.target_id}'"
-        )
+        self.executor_.assign([task_spec(t) for t in msg.tasks])
+        self.spec_for = "?"
+        self.started_at = self._now()
+        names_ = ", ".join(f"'{t.task_id}' ({t.type})" for t in msg.tasks) or "no task"
+        self.get_logger().info(f"plan {msg.plan_id} r{msg.plan_revision}: {names_}")
+        self._step()
 
-    def _order(self, order: str) -> None:
-        self.order, self.order_acked = order, False
+    def _current_task(self) -> Task | None:
+        cur = self.executor_.current
+        if cur is None or self.assignment is None:
+            return None
+        return next((t for t in self.assignment.tasks if t.task_id == cur.task_id), None)
+
+    def _step(self) -> None:
+        if self.assignment is None:
+            return
+        order, done = self.executor_.step(self._now(), self.position)
+        for tid in done:
+            self.get_logger().info(f"task '{tid}' completed")
+            self._publish_status(tid, TaskStatus.STATE_COMPLETED, 1.0, "completed")
+        t = self._current_task()
+        self.task = t
+        if t is not None:
+            self.state = TaskStatus.STATE_ACTIVE
+        else:  # every task done, or an assignment without tasks (hold)
+            self.state = TaskStatus.STATE_COMPLETED if self.assignment.tasks else TaskStatus.STATE_PENDING
+        if (t.task_id if t else "") != self.spec_for:
+            self.spec_for = t.task_id if t else ""
+            if t is not None and t.formation.law:
+                self.pub_spec.publish(t.formation)
+                self.get_logger().info(f"task '{t.task_id}' ({t.type}): law '{t.formation.law}' target '{t.target_id}'")
+            else:
+                fid = f"{self.assignment.plan_id}/{t.task_id if t else 'none'}"
+                self.pub_spec.publish(FormationSpec(formation_id=fid))
+        if order is not None:
+            self._order(order)
+
+    def _order(self, order: Order | str) -> None:
+        if isinstance(order, str):
+            order = Order(order)
+        self.request = order
+        self.order, self.order_acked = order.order, False
         self._send_order()
 
     def _send_order(self) -> None:
@@ -79,7 +132,15 @@ class LocalMissionPlanningAgent(Node):
             return
         order = self.order
         self.order_pending = True
-        fut = self.cli.call_async(VehicleCommand.Request(order=order))
+        req = VehicleCommand.Request(order=order)
+        o = self.request
+        if o is not None and o.order == order and order != FOLLOW:
+            req.position.x, req.position.y, req.position.z = (float(c) for c in o.position)
+            if math.isfinite(o.altitude):
+                req.position.z = float(o.altitude)
+            req.altitude = float(o.altitude)
+            req.speed, req.radius, req.clockwise = float(o.speed), float(o.radius), bool(o.clockwise)
+        fut = self.cli.call_async(req)
         fut.add_done_callback(lambda f, o=order: self._on_ack(o, f))
 
     def _on_ack(self, order: str, fut) -> None:
@@ -92,19 +153,19 @@ class LocalMissionPlanningAgent(Node):
         log = self.get_logger().info if res.accepted else self.get_logger().error
         log(f"vehicle control {'accepted' if res.accepted else 'refused'} '{order}': {res.message}")
 
+    def _publish_status(self, task_id: str, state: int, progress: float, message: str = "") -> None:
+        m = TaskStatus(vehicle_id=self.vehicle_id, plan_id=self.assignment.plan_id, task_id=task_id, state=state)
+        m.header.stamp = self.get_clock().now().to_msg()
+        m.progress = float(progress)
+        m.current_order = self.order if self.order_acked else f"{self.order} (pending)"
+        m.message = message
+        self.pub_status.publish(m)
+
     def _report(self) -> None:
         if self.assignment is None:
             return
-        m = TaskStatus()
-        m.header.stamp = self.get_clock().now().to_msg()
-        m.vehicle_id = self.vehicle_id
-        m.plan_id = self.assignment.plan_id
-        m.task_id = self.task.task_id if self.task else ""
-        m.state = self.state
-        m.current_order = self.order if self.order_acked else f"{self.order} (pending)"
-        if self.task is not None and self.task.duration > 0 and self.started_at is not None:
-            m.progress = min(1.0, (self.get_clock().now().nanoseconds * 1e-9 - self.started_at) / self.task.duration)
-        self.pub_status.publish(m)
+        t = self.task
+        self._publish_status(t.task_id if t else "", self.state, self.executor_.progress(self._now()))
 
 
 def main(args=None) -> int:
