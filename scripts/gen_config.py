@@ -27,6 +27,7 @@ AGENTS = {
         "obstacle_avoidance_agent",
         "local_mission_planning_agent",
         "fdi_agent",
+        "local_situation_awareness_agent",
     ],
     "uav_level3_planning": [
         "mission_planning_agent",

@@ -36,6 +36,7 @@ setup(
             "obstacle_avoidance_agent = uav_level2_formation.nodes.obstacle_avoidance_agent:main",
             "local_mission_planning_agent = uav_level2_formation.nodes.local_mission_planning_agent:main",
             "fdi_agent = uav_level2_formation.nodes.fdi_agent:main",
+            "local_situation_awareness_agent = uav_level2_formation.nodes.local_situation_awareness_agent:main",
             "level2_stack = uav_level2_formation.nodes.level2_stack:main",
         ],
     },

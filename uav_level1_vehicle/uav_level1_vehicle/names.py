@@ -13,6 +13,7 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     LATCHED_QOS,
     ODOM_QOS,
     SENSOR_QOS,
+    SIM_GPS,
     SIM_GROUND_TRUTH,
     SIM_ODOM,
     STATE,

@@ -13,6 +13,7 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     FORMATION_SPEC,
     GUIDANCE_COMMAND,
     LATCHED_QOS,
+    LOCAL_SITUATION,
     MISSION_STATUS,
     MISSION_TASK,
     SENSOR_QOS,

@@ -14,6 +14,6 @@
     partitions: ""  # Groups that cannot hear each other, e.g. 'uav1,uav2|uav3' (unlisted ids form one more group); '' = none
     partition_schedule: ['']  # Timed partitions 'START END GROUPS', e.g. '30 60 uav1|uav2,uav3' (s from the time origin; END may be inf)
     seed: 0  # Seed of the loss and latency draws (one stream per link), range [0, 2147483647]
-    stats_rate: 1.0  # Rate of /team/qos [Hz], range [0.01, 100.0]
+    stats_rate: 1.0  # Rate of /sim/network/stats [Hz], range [0.01, 100.0]
     stats_window: 5.0  # Sliding window of the link statistics [s], range [0.1, 3600.0]
     connected_timeout: 1.0  # A link is connected while its last delivery is at most this old [s], range [0.01, 3600.0]

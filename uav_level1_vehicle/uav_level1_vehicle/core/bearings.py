@@ -40,6 +40,7 @@ __all__ = [
     "bearings_to",
     "bearing_matrix",
     "bearings_to_point",
+    "SampleClock",
 ]
 
 TWO_PI: float = 2.0 * math.pi
@@ -203,3 +204,36 @@ def bearings_to_point(
     rel = tgt[..., :d] - pos[..., :d]
     dist = np.linalg.norm(rel, axis=-1)
     return _finish(rel[..., :2], dist, psi, sigma, rng, fov, max_range)
+
+
+class SampleClock:
+    """When a periodic sample is due, on a stream of sample times (e.g. the odometry stamps).
+
+    The bearing sensor samples every ``period`` seconds of the raw data's own
+    time (simulated time under the simulator), on the grid ``t0 + k * period``
+    of the first sample time ``t0``, without drift: a sample is due at the first
+    raw time at or after each grid point. A gap in the raw data skips the grid
+    points inside it. A period shorter than the raw data's samples every one.
+    """
+
+    # Raw stamps are rounded to nanoseconds: a grid point that far ahead is reached.
+    _EPS = 1e-6
+
+    def __init__(self, period: float) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f"sampling period must be a finite number > 0 s, got {period!r}")
+        self.period = float(period)
+        self._t0: float | None = None
+        self._k = 0  # index of the next grid point
+
+    def due(self, t: float) -> bool:
+        """True if a sample is due at raw time t (then the next grid point is armed)."""
+        if self._t0 is None:
+            self._t0, self._k = t, 1
+            return True
+        nxt = self._t0 + self._k * self.period
+        if t + self._EPS < nxt:
+            return False
+        # Skip every grid point at or before t (one sample per raw time).
+        self._k = max(self._k + 1, math.floor((t + self._EPS - self._t0) / self.period) + 1)
+        return True

@@ -1,0 +1,1 @@
+"""Local situation awareness core: multi-target tracking and closest-approach assessment (no rclpy)."""
