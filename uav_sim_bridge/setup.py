@@ -35,6 +35,7 @@ setup(
             "sim_bridge = uav_sim_bridge.nodes.sim_bridge:main",
             "network_emulator = uav_sim_bridge.nodes.network_emulator:main",
             "recorder = uav_sim_bridge.nodes.recorder:main",
+            "mavlink_bridge = uav_sim_bridge.nodes.mavlink_bridge:main",
         ],
     },
 )

@@ -63,6 +63,6 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     bad = probe.call(
         InjectFault,
         names.INJECT_FAULT_SRV,
-        InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_GPS_BIAS),
+        InjectFault.Request(vehicle_id="uav1", fault=FaultReport.FAULT_BATTERY_LOW),
     )
     assert not bad.success and "not simulated yet" in bad.message

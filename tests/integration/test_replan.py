@@ -27,14 +27,17 @@ def test_engine_out_gives_an_approved_replan_within_1_s_with_the_lost_vehicles_t
     )
     assert res.success, res.message
     probe.spin_until(
+        lambda: any(f.fault == FaultReport.FAULT_ENGINE_OUT and f.active for f in faults), 15.0, "engine-out report"
+    )
+    report = next(f for f in faults if f.fault == FaultReport.FAULT_ENGINE_OUT and f.active)
+    assert report.replan_requested
+    probe.spin_until(
         lambda: any(p.state == TeamPlan.STATE_APPROVED and p.revision > first.revision for p in plans),
         20.0,
         "an approved re-plan after the engine out",
     )
-    report = next(f for f in faults if f.fault == FaultReport.FAULT_ENGINE_OUT and f.active)
-    assert report.replan_requested
     replan = next(p for p in plans if p.state == TeamPlan.STATE_APPROVED and p.revision > first.revision)
-    assert "engine_out uav1" in replan.reason
+    assert "engine_out uav1" in replan.reason, ([p.reason for p in plans], [f.description for f in faults])
     assert _t(replan.header.stamp) - _t(report.header.stamp) <= 1.0, (_t(report.header.stamp), _t(replan.header.stamp))
     new = {a.vehicle_id: [t.task_id for t in a.tasks] for a in replan.assignments}
     assert new["uav1"] == [] and "orbit_t1" in new["uav2"], new  # every task of the lost vehicle reassigned

@@ -64,11 +64,13 @@ def test_published_bearings_have_the_configured_noise_and_sampling_period_over_1
     _start(launcher, tmp_path, "-p", f"bearing_sigma_deg:={sigma_deg}", "-p", f"bearing_period:={period}", rtf=5.0)
     truth = probe.subscribe(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
     bearings = probe.subscribe(BearingArray, names.vehicle_topic("uav1", names.BEARINGS), names.SENSOR_QOS)
-    probe.spin_until(lambda: len(bearings) >= 1020, timeout=120.0, what="1020 bearing samples")
+    # more samples than needed: a loaded machine drops best-effort ground truth, and only bearings bracketed by
+    # two consecutive truth samples are scored
+    probe.spin_until(lambda: len(bearings) >= 1600, timeout=180.0, what="1600 bearing samples")
     probe.spin_for(0.3)  # the ground truth that brackets the last samples
     gt = Truth(truth)
     errors, stamps = [], []
-    for m in bearings[10:1020]:  # skip the first ones (the ground truth may not bracket them)
+    for m in bearings[10:]:  # skip the first ones (the ground truth may not bracket them)
         t = _t(m.header.stamp)
         own = gt.at(t)
         target = [b for b in m.bearings if b.source_type == Bearing.SOURCE_TARGET and b.source_id == "t1"]
@@ -80,11 +82,15 @@ def test_published_bearings_have_the_configured_noise_and_sampling_period_over_1
         errors.append(math.remainder(target[0].bearing - true, 2 * math.pi))
         stamps.append(t)
     assert len(errors) >= 1000, len(errors)
+    errors, stamps = errors[:1000], stamps[:1000]
     sigma = math.radians(sigma_deg)
     measured = float(np.std(errors))
     assert abs(measured - sigma) <= 0.10 * sigma, (math.degrees(measured), sigma_deg)
     assert abs(np.mean(errors)) < 0.1 * sigma
-    mean_period = float(np.mean(np.diff(stamps)))
+    # the period from consecutive published samples; the median is immune to the odd sample the probe's
+    # best-effort subscription drops on a loaded machine
+    all_stamps = [_t(m.header.stamp) for m in bearings[10:]]
+    mean_period = float(np.median(np.diff(all_stamps)))
     assert abs(mean_period - period) <= 0.10 * period, mean_period
     print(
         f"{len(errors)} samples: sigma {math.degrees(measured):.3f} deg (configured {sigma_deg}), period {mean_period:.4f} s"

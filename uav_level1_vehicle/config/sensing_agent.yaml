@@ -23,7 +23,7 @@
     yaw_sigma_deg: 0.5  # Yaw noise of the estimate [deg], range [0.0, 45.0]
     yaw_bias_deg: 0.0  # Yaw bias of the estimate [deg], range [-180.0, 180.0]
     dropout_probability: 0.0  # Probability that a state estimate is not published, range [0.0, 0.99]
-    gps_timeout: 0.5  # GPS silence (after a first message) that is a GPS loss [s], range [0.01, 60.0]
+    gps_timeout: 2.0  # GPS silence (after a first message) that is a GPS loss (NO_FIX is at once) [s], range [0.01, 60.0]
     gps_sigma: 2.5  # GPS position sigma assumed when the receiver reports no covariance [m], range [0.01, 1000.0]
     dead_reckoning_drift: 0.5  # Assumed velocity error: position sigma growth since the last fix [m/s], range [0.0, 100.0]
     origin_lat: 47.397742  # Geodetic origin of the map frame (the scenario's): latitude [deg], range [-90.0, 90.0]

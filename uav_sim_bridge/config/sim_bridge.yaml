@@ -16,5 +16,10 @@
     ground_truth_rate: 10.0  # Rate of /sim/ground_truth [Hz], range [0.1, 500.0]
     clock_rate: 50.0  # Rate of /clock (also published at every lockstep tick) [Hz], range [1.0, 2000.0]
     setpoint_timeout: 1.0  # A vehicle whose setpoints are older than this holds its last command [s], range [0.05, 60.0]
+    loiter_radius: 80.0  # Fixed-wing loiter radius of HOLD, POSITION, RETURN, LAND (raised to 1.25 x the minimum turn radius) [m], range [1.0, 10000.0]
+    gps_rate: 10.0  # Rate of /<id>/sim/gps [Hz], range [0.1, 100.0]
+    gps_noise_horizontal: 1.0  # GPS noise, 1-sigma, per horizontal axis (white) [m], range [0.0, 1000.0]
+    gps_noise_vertical: 2.0  # GPS noise, 1-sigma, vertical (white) [m], range [0.0, 1000.0]
     duration: -1.0  # Stop after this much simulated time; -1 = the scenario's, 0 = never [s], range [-1.0, 10000000.0]
     record_dir: ""  # If set, write the ground-truth time series there (trajectories.csv)
+    mavlink_signing_key_file: ""  # MAVLink 2 signing key of the vehicles' MAVLink endpoints ('' = no signing)

@@ -191,3 +191,63 @@ def enu_to_geodetic(x: float, y: float, z: float, origin: Origin) -> tuple[float
     lat0, lon0, h0 = origin
     lat, lon, alt = pymap3d.enu2geodetic(x, y, z, lat0, lon0, h0)
     return float(lat), float(lon), float(alt)
+
+
+# --------------------------------------------------------------------------
+# MAVLink side (mavlink_bridge, the simulator's MAVLink endpoint)
+# --------------------------------------------------------------------------
+# MAVLink's global messages carry latitude / longitude as int32 degrees * 1e7 and
+# altitudes in mm (GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION) or as float metres
+# (SET_POSITION_TARGET_GLOBAL_INT.alt); local ones are NED metres about the
+# autopilot's EKF origin; attitude is the FRD body in NED. The map frame's origin
+# altitude must be in the autopilot's altitude reference (AMSL for ArduPilot / PX4
+# telemetry; the simulator's endpoint reports WGS-84 heights, matching its scenario
+# origin): pymap3d treats both alike, which over a few km is exact to well below the
+# GPS noise because the geoid undulation is nearly constant there.
+_INT32_MAX = 2**31 - 1
+
+
+def degrees_to_e7(deg: float) -> int:
+    """Degrees -> MAVLink int32 degrees * 1e7 (rounded; ValueError if not finite or out of range)."""
+    if not math.isfinite(deg) or abs(deg) > 180.0:
+        raise ValueError(f"not a latitude / longitude in degrees: {deg!r}")
+    return round(deg * 1e7)
+
+
+def global_int_to_enu(lat_e7: int, lon_e7: int, alt_mm: int, origin: Origin) -> np.ndarray:
+    """MAVLink global position (1e7 deg, 1e7 deg, mm) -> ENU ``[x, y, z]`` m about ``origin``."""
+    return geodetic_to_enu(lat_e7 * 1e-7, lon_e7 * 1e-7, alt_mm * 1e-3, origin)
+
+
+def enu_to_global_int(enu: np.ndarray, origin: Origin) -> tuple[int, int, float]:
+    """ENU point about ``origin`` -> ``(lat 1e7 deg, lon 1e7 deg, alt m)`` as SET_POSITION_TARGET_GLOBAL_INT wants."""
+    x, y, z = (float(c) for c in np.asarray(enu, dtype=float).reshape(3))
+    lat, lon, alt = enu_to_geodetic(x, y, z, origin)
+    return degrees_to_e7(lat), degrees_to_e7(lon), float(alt)
+
+
+def yaw_rate_enu_to_ned(yaw_rate_enu: float) -> float:
+    """ENU yaw rate (rad/s, > 0 turns left / CCW seen from above) -> NED yaw rate (> 0 turns right)."""
+    return -float(yaw_rate_enu)
+
+
+def mavlink_yaw_from_enu(yaw_enu: float) -> float:
+    """ENU yaw -> the ``yaw`` of a MAVLink setpoint: NED heading in ``[-pi, pi)`` (PX4 wants that range)."""
+    return wrap_pi(0.5 * math.pi - yaw_enu)
+
+
+def attitude_to_enu_flu(phi: float, theta: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
+    """MAVLink ATTITUDE angles (FRD body in NED, rad) -> (REP 103 ``[roll, pitch, yaw]``, quaternion ``[x, y, z, w]``)."""
+    rpy = euler_ned_frd_to_enu_flu(phi, theta, psi)
+    return rpy, quaternion_from_euler(*(float(a) for a in rpy))
+
+
+def quaternion_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate ``v`` by the inverse of unit quaternion ``q`` ``[x, y, z, w]`` (world -> body)."""
+    qv = np.asarray(q, dtype=float)
+    return quaternion_rotate(np.array([-qv[0], -qv[1], -qv[2], qv[3]]), v)
+
+
+def point_along_heading(x: float, y: float, yaw_enu: float, distance: float) -> tuple[float, float]:
+    """The ENU point ``distance`` m ahead of ``(x, y)`` along ENU yaw ``yaw_enu``."""
+    return x + distance * math.cos(yaw_enu), y + distance * math.sin(yaw_enu)

@@ -26,8 +26,9 @@ listens); ``remote=("127.0.0.1", 14550)`` adds such a fixed destination, so a
 GCS listening with ``udpin:0.0.0.0:14550`` (QGC's auto-connect) sees the
 vehicle without sending first. QGC listens on 14550 itself, so bind the
 endpoints elsewhere: :data:`SUGGESTED_PORT_BASE` ``+ 10 * i`` follows SITL's
-10-ports-per-instance stride. MAVLink 2 out (MAVLink 1 or 2 in), no signing;
-the endpoint is system ``system_id``, component 1 (MAV_COMP_ID_AUTOPILOT1).
+10-ports-per-instance stride. MAVLink 2 out (MAVLink 1 or 2 in), signed if ``signing``
+is given (see Signing); the endpoint is system ``system_id``, component 1
+(MAV_COMP_ID_AUTOPILOT1).
 
 Time and driving
 ----------------
@@ -173,9 +174,25 @@ ignored and counted. Garbage - random bytes, frames with a bad CRC, frames cut
 short at the end of a datagram - is counted in ``parse_errors`` and dropped; the
 parser restarts at every datagram, so one bad datagram never spoils the next.
 
+Signing
+-------
+With ``signing`` (a :class:`~uav_sim_bridge.mavlink_signing.SigningConfig`; key file format
+in :mod:`uav_sim_bridge.mavlink_signing`) every frame sent is signed (MAVLink 2, link id
+``signing.link_id``, timestamps from the wall clock - not the simulated one - and never
+behind the newest timestamp received), and every frame received is checked before
+anything reads it, as ArduPilot does on a channel with signing on: unsigned frames (and
+MAVLink 1), frames signed with another key and replayed ones (a timestamp not newer
+than the last of its stream, or a new stream more than a minute old) are dropped and
+counted in :attr:`EndpointStats.unsigned_rejected` / ``bad_signature`` / ``replayed``,
+except the message ids in ``signing.allow_unsigned``. A dropped frame does not make its
+sender a client. So that a ground station sees them, the counts are reported in a
+STATUSTEXT (severity WARNING) to the clients, at most once a second while they grow
+(an extension: ArduPilot only counts them).
+
 ArduPilot behaviour left out: GCS/RC/battery failsafes, the 10 s auto-disarm on
 the ground outside LAND/RTL, RTL's climb-before-return (the intent points straight
-at the RTL point), missions, fences, MAVLink signing.
+at the RTL point), missions, fences, the SETUP_SIGNING message (the key comes from the
+simulator's configuration).
 
 How PX4 differs (for mavlink_bridge; this endpoint does not emulate it)
 ----------------------------------------------------------------------
@@ -198,6 +215,7 @@ from __future__ import annotations
 
 import math
 import socket
+import time
 from collections import Counter, OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -209,6 +227,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uav_sim_bridge import frames
 from uav_sim_bridge import mavlink_modes as modes
+from uav_sim_bridge.mavlink_signing import (
+    SignatureVerifier,
+    SigningConfig,
+    Verdict,
+    configure_outgoing,
+    refresh_timestamp,
+)
 from uav_sim_bridge.models.types import AircraftState
 
 __all__ = [
@@ -460,6 +485,7 @@ class EndpointStats:
         messages_in, messages_out: Count per message type name.
         acks: COMMAND_ACKs sent, per result name.
         last_rejection: Reason of the last refused command, or "".
+        unsigned_rejected, bad_signature, replayed: Frames dropped by signing (see Signing).
     """
 
     datagrams_in: int = 0
@@ -478,6 +504,9 @@ class EndpointStats:
     messages_out: Mapping[str, int] = field(default_factory=dict)
     acks: Mapping[str, int] = field(default_factory=dict)
     last_rejection: str = ""
+    unsigned_rejected: int = 0
+    bad_signature: int = 0
+    replayed: int = 0
 
 
 @dataclass
@@ -561,6 +590,7 @@ class MavlinkVehicleEndpoint:
         max_peers: Clients remembered at once.
         max_datagrams_per_poll: Bound on the datagrams one poll() reads.
         boot_time: Clock value of boot for ``time_boot_ms`` (default: first poll).
+        signing: MAVLink 2 signing settings (None: no signing; see Signing).
     """
 
     def __init__(
@@ -588,6 +618,7 @@ class MavlinkVehicleEndpoint:
         max_peers: int = 4,
         max_datagrams_per_poll: int = 256,
         boot_time: float | None = None,
+        signing: SigningConfig | None = None,
     ) -> None:
         if not (1 <= int(system_id) <= 255):
             raise ValueError(f"system_id must be in 1..255, got {system_id}")
@@ -633,7 +664,15 @@ class MavlinkVehicleEndpoint:
             self._sock.close()
             raise
         self._mav = mavlink.MAVLink(_Sink(self), srcSystem=self._sysid, srcComponent=COMPONENT_ID)
-        self._mav.robust_parsing = True
+        # A separate parser: pymavlink would check signatures on the sending object with its own rules.
+        self._rx = mavlink.MAVLink(None, srcSystem=self._sysid, srcComponent=COMPONENT_ID)
+        self._rx.robust_parsing = True
+        self._verifier: SignatureVerifier | None = None
+        if signing is not None:
+            configure_outgoing(self._mav, signing)
+            self._verifier = SignatureVerifier(signing)
+        self._signing_reported = 0
+        self._signing_report_time = -math.inf
 
         self._peers: OrderedDict[tuple[str, int], float] = OrderedDict()
         self._pinned: tuple[str, int] | None = None
@@ -747,6 +786,9 @@ class MavlinkVehicleEndpoint:
             messages_out=dict(self._msgs_out),
             acks=dict(self._acks),
             last_rejection=self._last_rejection,
+            unsigned_rejected=c["unsigned_rejected"],
+            bad_signature=c["bad_signature"],
+            replayed=c["replayed"],
         )
 
     def update_state(self, state: AircraftState, throttle: float | None = None) -> None:
@@ -776,6 +818,8 @@ class MavlinkVehicleEndpoint:
         self._now = now
         version = self._version
         self._receive()
+        if self._verifier is not None:
+            self._report_signing()
         self._timed_rules()
         self._send_due()
         return self._version != version
@@ -818,7 +862,7 @@ class MavlinkVehicleEndpoint:
         """Valid messages of one datagram; everything else is counted and dropped."""
         good: list[Any] = []
         try:
-            parsed = self._mav.parse_buffer(data) or []
+            parsed = self._rx.parse_buffer(data) or []
         except Exception:  # robust parsing should not raise; be defensive anyway
             parsed = []
             self._c["parse_errors"] += 1
@@ -828,14 +872,34 @@ class MavlinkVehicleEndpoint:
                 self._c["parse_errors"] += 1
             elif mtype.startswith("UNKNOWN"):
                 self._c["unknown_messages"] += 1
-            else:
+            elif self._verifier is None or self._signature_ok(msg):
                 good.append(msg)
-        if self._mav.buf_len() > 0:  # a frame cut short: UDP frames do not continue in the next datagram
+        if self._rx.buf_len() > 0:  # a frame cut short: UDP frames do not continue in the next datagram
             self._c["parse_errors"] += 1
-        self._mav.buf = bytearray()
-        self._mav.buf_index = 0
-        self._mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        self._rx.buf = bytearray()
+        self._rx.buf_index = 0
+        self._rx.expected_length = mavlink.HEADER_LEN_V1 + 2
         return good
+
+    def _signature_ok(self, msg: Any) -> bool:
+        assert self._verifier is not None
+        verdict = self._verifier.check(msg.get_msgbuf())
+        if verdict.accepted:
+            return True
+        key = {Verdict.BAD_SIGNATURE: "bad_signature", Verdict.REPLAY: "replayed"}.get(verdict, "unsigned_rejected")
+        self._c[key] += 1
+        return False
+
+    def _report_signing(self) -> None:
+        """STATUSTEXT with the signing rejections, at most once a second while they grow."""
+        c = self._c
+        total = c["unsigned_rejected"] + c["bad_signature"] + c["replayed"]
+        if total == self._signing_reported or self._now - self._signing_report_time < 1.0:
+            return
+        self._signing_reported = total
+        self._signing_report_time = self._now
+        text = f"Signing: dropped {c['unsigned_rejected']} unsigned {c['bad_signature']} badsig {c['replayed']} old"
+        self._send(self._mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING, text[:50].encode()))
 
     def _touch_peer(self, addr: tuple[str, int]) -> None:
         new = addr not in self._peers
@@ -1489,6 +1553,8 @@ class MavlinkVehicleEndpoint:
     def _send(self, msg: Any) -> bool:
         if not self._peers or self._closed:
             return False
+        if self._verifier is not None:  # wall-clock timestamps, never behind what the clients sent
+            refresh_timestamp(self._mav, time.time(), self._verifier.timestamp)
         self._mav.send(msg)
         self._msgs_out[msg.get_type()] += 1
         return True

@@ -3,6 +3,8 @@
 Every broadcast a vehicle sends is offered to each other known vehicle over the
 directed link sender -> receiver. On each link, in this order:
 
+0. **link down** - the sender or the receiver has its radio down (the simulator's
+   comm_loss fault, `set_link_down`): dropped, in both directions.
 1. **partition** - sender and receiver in different groups of an active
    partition: blocked. Groups are sets of ids; the ids no group lists form one
    more group together. Several active partitions combine: a link is blocked if
@@ -47,11 +49,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: Why a message was not delivered (keys of the drop counters).
+LINK_DOWN = "link_down"
 PARTITION = "partition"
 RANGE = "range"
 LOSS = "loss"
 BANDWIDTH = "bandwidth"
-DROP_REASONS = (PARTITION, RANGE, LOSS, BANDWIDTH)
+DROP_REASONS = (LINK_DOWN, PARTITION, RANGE, LOSS, BANDWIDTH)
 
 BANDWIDTH_SCOPES = ("receiver", "link")
 
@@ -210,6 +213,7 @@ class NetworkModel:
         self.connected_timeout = float(connected_timeout)
         self.schedule: tuple[PartitionWindow, ...] = tuple(schedule)
         self.partition: Groups = ()  # set at run time, on top of the schedule
+        self._down: set[str] = set()  # vehicles whose radio is down
         self._vehicles: list[str] = []
         self._positions: dict[str, Position] = {}
         self._links: dict[tuple[str, str], _Link] = {}
@@ -236,6 +240,18 @@ class NetworkModel:
     def set_link(self, link: LinkModel) -> None:
         """Change the link model from now on (messages in flight keep their schedule)."""
         self.link = link.validate()
+
+    def set_link_down(self, vehicle_id: str, down: bool) -> None:
+        """Take a vehicle's radio down (nothing from or to it gets through) or bring it back up."""
+        if down:
+            self._down.add(vehicle_id)
+        else:
+            self._down.discard(vehicle_id)
+
+    @property
+    def links_down(self) -> frozenset[str]:
+        """The vehicles whose radio is down."""
+        return frozenset(self._down)
 
     def set_partition(self, groups: Groups) -> None:
         self.partition = tuple(groups)
@@ -290,7 +306,9 @@ class NetworkModel:
             reason = None
             deliver_at = math.nan
             there = self._positions.get(r)
-            if any(separates(g, sender, r) for g in partitions):
+            if sender in self._down or r in self._down:
+                reason = LINK_DOWN
+            elif any(separates(g, sender, r) for g in partitions):
                 reason = PARTITION
             elif m.range > 0.0 and here is not None and there is not None and math.dist(here, there) > m.range:
                 reason = RANGE

@@ -14,8 +14,11 @@ from pathlib import Path
 
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
-#: Vehicle models the simulator can fly (issue 3 adds more).
-VEHICLE_MODELS = ("zagi_mav", "f450", "unicycle")
+#: Vehicle models the simulator can fly: 6-DOF JSBSim (zagi_mav fixed wing, f450 multirotor) and the
+#: seeds' kinematic models (unicycle: seed 002; point_mass: seed 000; chain4: seed 001).
+VEHICLE_MODELS = ("zagi_mav", "f450", "unicycle", "point_mass", "chain4")
+#: The models that hover (multirotor setpoint semantics; they may start on the ground, airspeed 0).
+HOVERING_MODELS = ("f450", "point_mass", "chain4")
 _ID = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
@@ -49,12 +52,21 @@ class FaultEvent:
 
     t: float  # s of simulated time
     vehicle: str
-    fault: str  # engine_out, surface_stuck, heartbeat_loss
-    magnitude: float = 0.0
+    fault: str  # one of SCHEDULED_FAULTS
+    magnitude: float = 0.0  # fault-specific: aileron position, GPS bias m, noise factor
     duration: float = 0.0  # s, 0 = permanent
 
 
-SCHEDULED_FAULTS = ("engine_out", "surface_stuck", "heartbeat_loss")
+#: The faults the simulator injects, by /sim/inject_fault or as scenario events (see sim_core.FAULTS).
+SCHEDULED_FAULTS = (
+    "engine_out",
+    "surface_stuck",
+    "heartbeat_loss",
+    "gps_loss",
+    "gps_bias",
+    "sensor_noise",
+    "comm_loss",
+)
 
 
 @dataclass(frozen=True)
@@ -123,7 +135,7 @@ def load_scenario(file: str | Path) -> Scenario:
         model = v.str("model", choices=VEHICLE_MODELS)
         pos = v.vector("position", 3, unit="m ENU")
         yaw = _yaw(v)
-        if model == "f450":  # a multirotor may start hovering (or on the ground at z = 0)
+        if model in HOVERING_MODELS:  # it may start hovering (or on the ground at z = 0)
             airspeed = v.float("airspeed", 0.0, min=0.0, max=100.0, unit="m/s")
         else:
             airspeed = v.float("airspeed", min=0.1, max=100.0, unit="m/s")
@@ -181,6 +193,7 @@ __all__ = [
     "TargetSpec",
     "VehicleSpec",
     "VEHICLE_MODELS",
+    "HOVERING_MODELS",
     "load_scenario",
     "check_vehicle_id",
 ]

@@ -1,15 +1,18 @@
 """The team simulator core: N vehicles, targets, one clock (no ROS).
 
-`TeamSimulator` steps every vehicle's physics at `physics_rate` (each
-fixed-wing runs its own 50 Hz baseline autopilot inside `FixedWingVehicle`);
-time is the integer step count divided by the physics rate, so it never
-drifts. `Periodic` schedules the multirate outputs (odometry, status, ground
-truth, /clock, lockstep ticks) on physics steps.
+`TeamSimulator` steps every vehicle's physics at `physics_rate` (each vehicle
+runs its own 50 Hz baseline autopilot inside its model, and the setpoint
+modes of `models.setpoint_modes` on top of it at the same rate); time is the
+integer step count divided by the physics rate, so it never drifts.
+`Periodic` schedules the multirate outputs (odometry, status, ground truth,
+GPS, /clock, lockstep ticks) on physics steps. Each vehicle also carries a GPS
+receiver (`models.gps`) whose faults (loss, bias, noise) are injected here.
 """
 
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -17,21 +20,26 @@ from typing import Protocol
 import numpy as np
 
 from uav_sim_bridge.mavlink_endpoint import VehicleIntent
+from uav_sim_bridge.models.gps import GpsFix, GpsParams, GpsReceiver
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
-from uav_sim_bridge.models.kinematic_vehicles import UnicycleVehicle
+from uav_sim_bridge.models.kinematic_vehicles import Chain4Vehicle, PointMassVehicle, UnicycleVehicle
 from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorCommand, MultirotorVehicle
-from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
-from uav_sim_bridge.scenario import VEHICLE_MODELS, Scenario, VehicleSpec
+from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, ModeAutopilot, Setpoint
+from uav_sim_bridge.models.types import AircraftState, Envelope, HeadingAltSpeedCommand
+from uav_sim_bridge.scenario import SCHEDULED_FAULTS, VEHICLE_MODELS, Scenario, VehicleSpec
 
 
 class SimVehicle(Protocol):
     """What the simulator needs of a vehicle with its baseline autopilot."""
 
     @property
-    def command(self) -> HeadingAltSpeedCommand: ...
+    def command(self) -> HeadingAltSpeedCommand | MultirotorCommand: ...
 
     @property
     def throttle(self) -> float: ...
+
+    @property
+    def envelope(self) -> Envelope: ...
 
     def set_command(self, cmd: HeadingAltSpeedCommand) -> None: ...
 
@@ -66,8 +74,12 @@ class Periodic:
 
 #: Faults the simulator injects (FaultReport names, lowercase). engine_out and
 #: surface_stuck act on the 6-DOF fixed wing's actuators; heartbeat_loss silences
-#: the vehicle's autopilot link (no status out, no setpoints in).
-FAULTS = ("engine_out", "surface_stuck", "heartbeat_loss")
+#: the vehicle's autopilot link (no status out, no setpoints in); gps_loss,
+#: gps_bias (magnitude: metres towards the north-east) and sensor_noise
+#: (magnitude: factor on the GPS noise) act on the vehicle's GPS receiver;
+#: comm_loss is carried out by the network emulator (it drops the vehicle's
+#: radio traffic while the fault is active on /sim/faults).
+FAULTS = SCHEDULED_FAULTS
 
 
 @dataclass
@@ -96,6 +108,8 @@ class TeamSimulator:
         physics_rate: float = 120.0,
         autopilot_rate: float = 50.0,
         models_dir: Path | None = None,
+        loiter_radius: float = LOITER_RADIUS,
+        gps: GpsParams | None = None,
     ) -> None:
         if not (physics_rate > 0 and math.isfinite(physics_rate)):
             raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")
@@ -103,11 +117,16 @@ class TeamSimulator:
         self.physics_rate = float(physics_rate)
         self.autopilot_rate = float(autopilot_rate)
         self.models_dir = models_dir
+        self.loiter_radius = float(loiter_radius)
+        self.gps_params = (gps or GpsParams()).validate()
         self.k = 0
         self.wind = np.array(scenario.wind, dtype=float)
         self.vehicles: dict[str, SimVehicle] = {}
+        self.autopilots: dict[str, ModeAutopilot] = {}  # the setpoint modes flown on each vehicle
+        self.gps: dict[str, GpsReceiver] = {}
         self.faults: list[InjectedFault] = []
         self.models: dict[str, str] = {}
+        self._guidance = Periodic(min(self.autopilot_rate, self.physics_rate), self.physics_rate)
         for v in scenario.vehicles:
             self.add_vehicle(v)
         self._targets0 = {t.id: (np.array(t.position), np.array(t.velocity)) for t in scenario.targets}
@@ -125,14 +144,22 @@ class TeamSimulator:
         ]
         if bad:
             raise ValueError(f"vehicle {v.id!r}: non-finite {', '.join(bad)}")
-        self.vehicles[v.id] = self._make(v)
+        vehicle = self._make(v)
+        self.autopilots[v.id] = ModeAutopilot(vehicle, home=v.position[:2], loiter_radius=self.loiter_radius)
+        self.vehicles[v.id] = vehicle
         self.models[v.id] = v.model
+        # One noise stream per vehicle, from the scenario seed and the id: the same run gives the same fixes.
+        self.gps[v.id] = GpsReceiver(self.gps_params, seed=(self.scenario.seed, zlib.crc32(v.id.encode())))
 
     def _make(self, v: VehicleSpec) -> SimVehicle:
         o = self.scenario.origin
         dt = 1.0 / self.physics_rate
         if v.model == "unicycle":
             return UnicycleVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, v.airspeed, dt, tuple(self.wind))
+        if v.model == "point_mass":
+            return PointMassVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, dt, tuple(self.wind))
+        if v.model == "chain4":
+            return Chain4Vehicle((o.lat, o.lon, o.alt), v.position, v.yaw, dt)  # no wind: see Chain4Vehicle
         if v.model == "f450":
             mr = JSBSimMultirotor(
                 dt=dt, origin=(o.lat, o.lon, o.alt), x=v.position[0], y=v.position[1], z=v.position[2],
@@ -157,8 +184,8 @@ class TeamSimulator:
     def remove_vehicle(self, vehicle_id: str) -> None:
         if vehicle_id not in self.vehicles:
             raise ValueError(f"no vehicle {vehicle_id!r} (vehicles: {', '.join(self.vehicles) or 'none'})")
-        del self.vehicles[vehicle_id]
-        del self.models[vehicle_id]
+        for d in (self.vehicles, self.autopilots, self.gps, self.models):
+            del d[vehicle_id]
 
     def set_wind(self, wind_enu: tuple[float, float, float]) -> None:
         """Steady wind (air-mass velocity, ENU m/s) for every vehicle."""
@@ -182,6 +209,8 @@ class TeamSimulator:
             raise ValueError(f"{fault} is not modelled for {self.models[vehicle_id]} vehicles")
         if fault == "surface_stuck" and abs(magnitude) > 1.0:
             raise ValueError(f"surface_stuck magnitude is a normalised aileron position in [-1, 1], got {magnitude}")
+        if fault == "sensor_noise" and not magnitude > 0:
+            raise ValueError(f"sensor_noise magnitude is the factor on the GPS noise (e.g. 5), > 0, got {magnitude}")
         f = InjectedFault(vehicle_id, fault, magnitude, self.t, self.t + duration if duration > 0 else math.inf)
         self.faults.append(f)
         self._apply_faults(vehicle_id)
@@ -210,18 +239,37 @@ class TeamSimulator:
         """Simulation time, s (exact multiple of the physics step)."""
         return self.k / self.physics_rate
 
-    def set_command(self, vehicle_id: str, cmd: HeadingAltSpeedCommand) -> None:
-        self.vehicles[vehicle_id].set_command(cmd)
+    def set_command(self, vehicle_id: str, cmd: HeadingAltSpeedCommand | MultirotorCommand) -> None:
+        """Fly a baseline-autopilot command directly (MAVLink endpoint, studies), bypassing the setpoint modes."""
+        self.autopilots[vehicle_id].set_direct(cmd)
+
+    def set_setpoint(self, vehicle_id: str, sp: Setpoint) -> str:
+        """Fly an AutopilotSetpoint from now on: '' if accepted, else why not (the previous mode goes on)."""
+        return self.autopilots[vehicle_id].set_setpoint(sp)
 
     def step(self) -> list[InjectedFault]:
         """Advance one physics step; returns the faults that ended at this step."""
-        for v in self.vehicles.values():
-            v.step()
+        guide = self._guidance.due(self.k)
+        for ap in self.autopilots.values():
+            ap.step(guide)
         self.k += 1
         return self._expire_faults() if self.faults else []
 
     def states(self) -> dict[str, AircraftState]:
-        return {vid: v.state() for vid, v in self.vehicles.items()}
+        return {vid: ap.state() for vid, ap in self.autopilots.items()}
+
+    def gps_fix(self, vehicle_id: str, state: AircraftState | None = None) -> GpsFix:
+        """One fix of the vehicle's GPS receiver now, with its active GPS faults."""
+        lost, bias, factor = False, 0.0, 1.0
+        for f in self.active_faults(vehicle_id):
+            if f.fault == "gps_loss":
+                lost = True
+            elif f.fault == "gps_bias":
+                bias += f.magnitude
+            elif f.fault == "sensor_noise":
+                factor *= f.magnitude
+        s = state if state is not None else self.autopilots[vehicle_id].state()
+        return self.gps[vehicle_id].measure(s, lost=lost, bias=bias, noise_factor=factor)
 
     def targets(self) -> list[TargetState]:
         t = self.t
@@ -243,19 +291,8 @@ def mavlink_command(intent: VehicleIntent) -> MultirotorCommand:
     if intent.kind == "land":
         return MultirotorCommand.land()
     if intent.kind in ("position", "rtl") and intent.target_enu is not None:
-        return MultirotorCommand.goto(intent.target_enu, yaw)
+        return MultirotorCommand.goto(intent.target_enu, yaw, intent.speed if intent.speed is not None else math.nan)
     if intent.kind == "velocity" and intent.velocity_enu is not None:
         alt = intent.altitude if intent.altitude is not None else math.nan
         return MultirotorCommand.fly(intent.velocity_enu, yaw, alt, intent.yaw_rate or 0.0)
     return MultirotorCommand.hold(yaw)
-
-
-def setpoint_is_valid(cmd: HeadingAltSpeedCommand) -> str:
-    """'' if a heading/altitude/airspeed setpoint can be flown, else why not."""
-    vals = {"yaw": cmd.yaw, "yaw_rate": cmd.yaw_rate, "altitude": cmd.altitude, "airspeed": cmd.airspeed}
-    bad = [k for k, v in vals.items() if not math.isfinite(v)]
-    if bad:
-        return f"non-finite {', '.join(bad)}"
-    if cmd.airspeed < 0:
-        return f"airspeed {cmd.airspeed} m/s is negative"
-    return ""

@@ -8,6 +8,7 @@ import pytest
 
 from uav_sim_bridge.network import (
     BANDWIDTH,
+    LINK_DOWN,
     LOSS,
     PARTITION,
     RANGE,
@@ -121,6 +122,20 @@ def test_partition_groups_cannot_hear_each_other_and_unlisted_vehicles_form_one_
     assert model.totals("uav1", "uav3")[PARTITION] == 1 and model.totals("uav4", "uav1")[PARTITION] == 1
     model.set_partition(())
     assert len(model.offer("uav1", 1.0, ORIGIN, 10)) == 3
+
+
+def test_a_vehicle_with_its_radio_down_neither_sends_nor_receives_until_it_is_back_up():
+    model = NetworkModel(LinkModel(), vehicles=VEHICLES)
+    model.set_link_down("uav2", True)
+    assert model.links_down == {"uav2"}
+    assert [r for r, _ in model.offer("uav1", 0.0, ORIGIN, 10)] == ["uav3", "uav4"]  # not to uav2
+    assert model.offer("uav2", 0.0, ORIGIN, 10) == []  # nothing from uav2
+    assert model.totals("uav1", "uav2")[LINK_DOWN] == 1 and model.totals("uav2", "uav3")[LINK_DOWN] == 1
+    stats = {(q.sender, q.receiver): q for q in model.link_stats(0.0)}
+    assert stats[("uav2", "uav1")].loss_rate == 1.0 and stats[("uav2", "uav1")].dropped[LINK_DOWN] == 1
+    assert stats[("uav1", "uav3")].loss_rate == 0.0
+    model.set_link_down("uav2", False)
+    assert [r for r, _ in model.offer("uav2", 1.0, ORIGIN, 10)] == ["uav1", "uav3", "uav4"]
 
 
 def test_scheduled_partitions_hold_from_start_to_end_and_combine():

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from uav_sim_bridge.models.setpoint_modes import MODE_HEADING_ALT_SPEED, Setpoint, check_setpoint
 from uav_sim_bridge.models.types import HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import GeodeticOrigin, Scenario, TargetSpec, VehicleSpec
-from uav_sim_bridge.sim_core import Periodic, TeamSimulator, setpoint_is_valid
+from uav_sim_bridge.sim_core import Periodic, TeamSimulator
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 
@@ -67,8 +68,8 @@ def test_targets_move_with_constant_velocity_and_bad_setpoints_are_named():
         sim.step()
     (t1,) = sim.targets()
     assert t1.position == pytest.approx([2.0, 0.0, 0.0])
-    assert "non-finite yaw" in setpoint_is_valid(HeadingAltSpeedCommand(math.nan, 0.0, 100.0, 15.0))
-    assert "negative" in setpoint_is_valid(HeadingAltSpeedCommand(0.0, 0.0, 100.0, -1.0))
+    assert "non-finite yaw" in check_setpoint(Setpoint(MODE_HEADING_ALT_SPEED, math.nan, 0.0, 100.0, 15.0))
+    assert "negative" in check_setpoint(Setpoint(MODE_HEADING_ALT_SPEED, 0.0, 0.0, 100.0, -1.0))
 
 
 def test_multirotor_in_a_mixed_team_flies_the_heading_speed_setpoint():

@@ -216,7 +216,7 @@ def gps_fix(
 class EstimatorConfig:
     noise: NoiseModel = field(default_factory=NoiseModel)
     dropout_probability: float = 0.0  # probability that an estimate is withheld
-    gps_timeout: float = 0.5  # s without any GPS message (after one was seen) that is a GPS loss
+    gps_timeout: float = 2.0  # s without any GPS message (after one was seen): a loss (kept long: a loaded node lags)
     dead_reckoning_drift: float = 0.5  # m/s, assumed 1-sigma velocity error: variance growth since the fix
 
     def validate(self) -> None:

@@ -81,7 +81,14 @@ PARAMS = (
     Param("yaw_sigma_deg", 0.5, "Yaw noise of the estimate", "deg", 0.0, 45.0),
     Param("yaw_bias_deg", 0.0, "Yaw bias of the estimate", "deg", -180.0, 180.0),
     Param("dropout_probability", 0.0, "Probability that a state estimate is not published", "", 0.0, 0.99),
-    Param("gps_timeout", 0.5, "GPS silence (after a first message) that is a GPS loss", "s", 0.01, 60.0),
+    Param(
+        "gps_timeout",
+        2.0,
+        "GPS silence (after a first message) that is a GPS loss (NO_FIX is at once)",
+        "s",
+        0.01,
+        60.0,
+    ),
     Param("gps_sigma", 2.5, "GPS position sigma assumed when the receiver reports no covariance", "m", 0.01, 1000.0),
     Param(
         "dead_reckoning_drift",

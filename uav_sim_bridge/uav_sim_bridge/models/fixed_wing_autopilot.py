@@ -11,7 +11,7 @@ Practice", Princeton Univ. Press 2012, Chapter 6:
   rate, limited to +/- ``max_bank``; bank error -> aileron (PD on roll rate,
   optional I).
 * Longitudinal: altitude error -> climb-rate command (P, limited to the
-  climb/sink-rate envelope) -> pitch command (flight-path feed-forward
+  climb/sink-rate envelope; or a commanded climb rate, same limits) -> pitch command (flight-path feed-forward
   ``asin(h_dot_c / Va)`` + PI on climb-rate error, limited to the pitch
   envelope) -> elevator (PID; derivative on the Euler pitch rate
   ``theta_dot`` so that the steady body pitch rate of a banked turn is not
@@ -62,6 +62,8 @@ class AutopilotLimits:
             500 m MSL (elevator-limited below, throttle-limited above).
         max_airspeed_cmd: Highest airspeed set-point accepted, m/s.
         min_airspeed: Airspeed floor used in divisions/feed-forwards, m/s.
+        cruise_airspeed: Airspeed flown when a setpoint leaves it open, m/s
+            (the Zagi's trim speed in Beard & McLain 2012, App. E).
     """
 
     max_bank: float = math.radians(30.0)
@@ -76,6 +78,7 @@ class AutopilotLimits:
     min_airspeed_cmd: float = 14.0
     max_airspeed_cmd: float = 20.0
     min_airspeed: float = 5.0
+    cruise_airspeed: float = 15.0
 
 
 @dataclass(frozen=True)
@@ -238,7 +241,9 @@ class FixedWingAutopilot:
         """
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        if not all(math.isfinite(float(x)) for x in (cmd.yaw, cmd.yaw_rate, cmd.altitude, cmd.airspeed)):
+        climb_cmd = float(cmd.climb_rate)
+        vertical = climb_cmd if math.isfinite(climb_cmd) else float(cmd.altitude)
+        if not all(math.isfinite(float(x)) for x in (cmd.yaw, cmd.yaw_rate, vertical, cmd.airspeed)):
             raise ValueError(f"non-finite command {cmd}")
         g, lim = self._gains, self._limits
         va = max(float(state.airspeed), lim.min_airspeed)
@@ -280,9 +285,9 @@ class FixedWingAutopilot:
             )
 
         # ---- altitude -> climb rate -> pitch -------------------------------
-        h_dot_cmd = _clip(
-            g.altitude_kp * (float(cmd.altitude) - float(state.position[2])), -lim.max_sink_rate, lim.max_climb_rate
-        )
+        if not math.isfinite(climb_cmd):  # altitude hold; else the commanded climb rate
+            climb_cmd = g.altitude_kp * (float(cmd.altitude) - float(state.position[2]))
+        h_dot_cmd = _clip(climb_cmd, -lim.max_sink_rate, lim.max_climb_rate)
         e_climb = h_dot_cmd - float(state.velocity[2])
         gamma_ff = math.asin(_clip(h_dot_cmd / va, -1.0, 1.0))
         pitch_unsat = self._i_climb + gamma_ff + g.climb_kp * e_climb

@@ -34,6 +34,7 @@ from uav_sim_bridge.models import jsbsim_io
 from uav_sim_bridge.models.fixed_wing_autopilot import FixedWingAutopilot
 from uav_sim_bridge.models.types import (
     AircraftState,
+    Envelope,
     HeadingAltSpeedCommand,
     SurfaceCommand,
 )
@@ -438,6 +439,19 @@ class FixedWingVehicle:
     def sim_time(self) -> float:
         """Simulation time, s."""
         return self._aircraft.sim_time
+
+    @property
+    def envelope(self) -> Envelope:
+        """The envelope the autopilot enforces (its limits)."""
+        lim = self._autopilot.limits
+        return Envelope(
+            min_speed=lim.min_airspeed_cmd,
+            max_speed=lim.max_airspeed_cmd,
+            cruise_speed=min(max(lim.cruise_airspeed, lim.min_airspeed_cmd), lim.max_airspeed_cmd),
+            max_bank=lim.max_bank,
+            max_climb_rate=lim.max_climb_rate,
+            max_sink_rate=lim.max_sink_rate,
+        )
 
     def reset_autopilot(self) -> None:
         """Reset the autopilot, preloading its integrators with the aircraft's

@@ -89,7 +89,7 @@ import numpy as np
 from uav_sim_bridge import frames
 from uav_sim_bridge.models import jsbsim_io
 from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN, DEFAULT_PHYSICS_DT
-from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
+from uav_sim_bridge.models.types import AircraftState, Envelope, HeadingAltSpeedCommand
 
 PathLike = str | Path
 
@@ -156,6 +156,8 @@ class MultirotorCommand:
         altitude: Target altitude (ENU z), m: required for ``"takeoff"``,
             optional altitude hold in ``"velocity"``; NaN otherwise.
         yaw_rate: Yaw-rate feed-forward, rad/s (ENU sense, > 0 turns left).
+        speed: Horizontal speed limit of ``"position"``, m/s; NaN (default):
+            the envelope's ``max_horizontal_speed`` (it also caps a finite one).
 
     Latched values (position, yaw) are taken only when the mode *changes*,
     so re-sending an equal command every tick is harmless.
@@ -167,6 +169,7 @@ class MultirotorCommand:
     yaw: float = math.nan
     altitude: float = math.nan
     yaw_rate: float = 0.0
+    speed: float = math.nan
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -176,6 +179,7 @@ class MultirotorCommand:
         object.__setattr__(self, "yaw", float(self.yaw))
         object.__setattr__(self, "altitude", float(self.altitude))
         object.__setattr__(self, "yaw_rate", float(self.yaw_rate))
+        object.__setattr__(self, "speed", float(self.speed))
         if self.mode == MODE_POSITION and self.position is None:
             raise ValueError("mode 'position' needs a position")
         if self.mode == MODE_VELOCITY and self.velocity is None:
@@ -184,9 +188,9 @@ class MultirotorCommand:
             raise ValueError("mode 'takeoff' needs a finite altitude")
 
     @classmethod
-    def goto(cls, position: Sequence[float], yaw: float = math.nan) -> MultirotorCommand:
-        """Position hold at ``position`` (ENU, m)."""
-        return cls(MODE_POSITION, position=np.asarray(position, dtype=float), yaw=yaw)
+    def goto(cls, position: Sequence[float], yaw: float = math.nan, speed: float = math.nan) -> MultirotorCommand:
+        """Position hold at ``position`` (ENU, m), flying there at most at ``speed`` (m/s)."""
+        return cls(MODE_POSITION, position=np.asarray(position, dtype=float), yaw=yaw, speed=speed)
 
     @classmethod
     def fly(
@@ -216,18 +220,19 @@ class MultirotorCommand:
 def from_heading_alt_speed(cmd: HeadingAltSpeedCommand) -> MultirotorCommand:
     """Fly a fixed-wing style set-point with a multirotor: velocity mode at
     ``airspeed`` along ``yaw``, nose along the track, holding ``altitude``,
-    with ``yaw_rate`` as yaw feed-forward.
+    with ``yaw_rate`` as yaw feed-forward (or climbing at ``climb_rate`` if that is finite).
 
     A multirotor has no airspeed loop: the speed is tracked as horizontal
     *ground* speed (steady wind is rejected rather than drifted with), and it
     is clipped to the controller's ``max_horizontal_speed``.
     """
     v = float(cmd.airspeed)
+    climb = float(cmd.climb_rate)
     return MultirotorCommand(
         MODE_VELOCITY,
-        velocity=np.array([v * math.cos(cmd.yaw), v * math.sin(cmd.yaw), 0.0]),
+        velocity=np.array([v * math.cos(cmd.yaw), v * math.sin(cmd.yaw), climb if math.isfinite(climb) else 0.0]),
         yaw=float(cmd.yaw),
-        altitude=float(cmd.altitude),
+        altitude=math.nan if math.isfinite(climb) else float(cmd.altitude),
         yaw_rate=float(cmd.yaw_rate),
     )
 
@@ -419,7 +424,8 @@ def sqrt_controller(error: float, kp: float, accel: float) -> float:
     return kp * error
 
 
-def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
+def clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
+    """``v`` scaled back to length ``limit`` if longer; and whether it was."""
     n = float(np.linalg.norm(v))
     if n > limit:
         return v * (limit / n), True
@@ -680,7 +686,10 @@ class MultirotorController:
                 v_sp[:2] = err / dist * sqrt_controller(dist, g.pos_kp_xy, lim.horizontal_brake_accel)
         else:
             v_sp[:2] = vel_xy_ff
-        v_sp[:2], _ = _clip_norm(v_sp[:2], lim.max_horizontal_speed)
+        v_max = lim.max_horizontal_speed
+        if cmd.mode == MODE_POSITION and math.isfinite(cmd.speed):
+            v_max = min(v_max, max(cmd.speed, 0.0))
+        v_sp[:2], _ = clip_norm(v_sp[:2], v_max)
         if target_z is not None:
             v_sp[2] = sqrt_controller(target_z - float(pos[2]), g.pos_kp_z, lim.vertical_brake_accel)
         elif vel_z is not None:
@@ -694,7 +703,7 @@ class MultirotorController:
         v_prev = np.array(vel, dtype=float) if s.vel_sp_prev is None else s.vel_sp_prev
         if dt > 0.0:
             k = min(1.0, dt / g.vel_sp_time_constant) if g.vel_sp_time_constant > 0.0 else 1.0
-            dv_xy, _ = _clip_norm((v_sp[:2] - v_prev[:2]) * k, lim.max_horizontal_accel * dt)
+            dv_xy, _ = clip_norm((v_sp[:2] - v_prev[:2]) * k, lim.max_horizontal_accel * dt)
             dz_max = lim.max_vertical_accel * dt
             dv_z = min(dz_max, max(-dz_max, float(v_sp[2] - v_prev[2]) * k))
             v_sp = v_prev + np.array([dv_xy[0], dv_xy[1], dv_z])
@@ -716,7 +725,7 @@ class MultirotorController:
         a_z = min(lim.max_up_accel, max(-lim.max_down_accel, a_z_raw))
         a_xy_raw = a_ff[:2] + g.vel_kp_xy * ev[:2] + s.vel_int[:2]
         a_xy_max = (p.gravity + a_z) * math.tan(lim.max_tilt)
-        a_xy, sat_xy = _clip_norm(a_xy_raw, a_xy_max)
+        a_xy, sat_xy = clip_norm(a_xy_raw, a_xy_max)
         # Integrators: frozen while the set-point is manoeuvring (they are for
         # steady disturbances: thrust-curve error, wind) and, per channel,
         # while the output is saturated in the direction the error pushes it
@@ -728,7 +737,7 @@ class MultirotorController:
             if not on_ground:
                 inc_xy = g.vel_ki_xy * ev[:2] * dt
                 if not (sat_xy and float(np.dot(inc_xy, a_xy_raw)) > 0.0):
-                    s.vel_int[:2], _ = _clip_norm(s.vel_int[:2] + inc_xy, g.vel_i_limit_xy)
+                    s.vel_int[:2], _ = clip_norm(s.vel_int[:2] + inc_xy, g.vel_i_limit_xy)
         acc = np.array([a_xy[0], a_xy[1], a_z])
         self._acc_sp = acc
 
@@ -1201,6 +1210,25 @@ class MultirotorVehicle:
     def sim_time(self) -> float:
         """Simulation time, s."""
         return self._aircraft.sim_time
+
+    @property
+    def armed(self) -> bool:
+        """Motors armed (see :class:`MultirotorController`)."""
+        return self._controller.armed
+
+    @property
+    def envelope(self) -> Envelope:
+        """The envelope the controller enforces (horizontal ground speed, tilt, climb / descent rate)."""
+        lim = self._controller.limits
+        return Envelope(
+            min_speed=0.0,
+            max_speed=lim.max_horizontal_speed,
+            cruise_speed=lim.max_horizontal_speed,  # ArduCopter WPNAV_SPEED default 10 m/s
+            max_bank=lim.max_tilt,
+            max_climb_rate=lim.max_climb_rate,
+            max_sink_rate=lim.max_descent_rate,
+            can_hover=True,
+        )
 
     def reset_autopilot(self) -> None:
         """Reset the controller (armed iff airborne) and re-arm the outer-loop

@@ -9,9 +9,12 @@ the **left** (counter-clockwise seen from above).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+G = 9.80665  # m/s^2, standard gravity
 
 
 def _vec3(value: object) -> np.ndarray:
@@ -72,12 +75,56 @@ class HeadingAltSpeedCommand:
             0 if none.  Used for the coordinated-turn bank feed-forward.
         altitude: Commanded altitude, m, ENU z above the map origin.
         airspeed: Commanded true airspeed, m/s.
+        climb_rate: Commanded climb rate, m/s (> 0 up), or NaN (default):
+            hold ``altitude``.  When finite it replaces the altitude loop
+            (``altitude`` may then be NaN); the autopilot still clips it to
+            its climb / sink envelope.
     """
 
     yaw: float
     yaw_rate: float
     altitude: float
     airspeed: float
+    climb_rate: float = math.nan
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Flight envelope of a vehicle, from its model's limits (what the setpoint modes plan with).
+
+    Attributes:
+        min_speed: Lowest commandable (air)speed, m/s (0 for a multirotor).
+        max_speed: Highest commandable (air)speed, m/s (horizontal ground speed for a multirotor).
+        cruise_speed: Speed flown when a setpoint leaves it open (NaN airspeed), m/s.
+        max_bank: Bank (tilt for a multirotor) limit, rad.
+        max_climb_rate: m/s.
+        max_sink_rate: m/s (positive number).
+        can_hover: True for a multirotor (holds a point), False for a fixed wing (loiters).
+    """
+
+    min_speed: float
+    max_speed: float
+    cruise_speed: float
+    max_bank: float
+    max_climb_rate: float
+    max_sink_rate: float
+    can_hover: bool = False
+
+    def clip_speed(self, v: float) -> float:
+        """``v`` clipped to [min_speed, max_speed]; NaN -> cruise_speed."""
+        if not math.isfinite(v):
+            v = self.cruise_speed
+        return min(max(float(v), self.min_speed), self.max_speed)
+
+    def min_turn_radius(self, speed: float) -> float:
+        """Radius of the coordinated turn at the bank limit, ``V^2 / (g tan(bank))``, m (0 if it hovers)."""
+        if self.can_hover:
+            return 0.0
+        return float(speed) ** 2 / (G * math.tan(self.max_bank))
+
+    def max_turn_rate(self, speed: float) -> float:
+        """Turn rate at the bank limit, ``g tan(bank) / V``, rad/s."""
+        return G * math.tan(self.max_bank) / max(float(speed), 0.1)
 
 
 @dataclass(frozen=True)

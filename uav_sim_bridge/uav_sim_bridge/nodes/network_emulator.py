@@ -4,6 +4,9 @@
         -p range:=2000.0 -p loss:=0.05 -p latency_mean:=0.05 -p latency_jitter:=0.02 -p use_sim_time:=true
 
 Subscribes  /team/comm/broadcast (TeamBroadcast, best effort): what each vehicle transmits
+            /sim/faults (FaultReport, reliable, transient local): the simulator's injected faults;
+            while a FAULT_COMM_LOSS is active on a vehicle its radio is down - every broadcast
+            from and to it is dropped (reason link_down in the statistics)
 Publishes   /<id>/comm/rx (TeamBroadcast, best effort): what vehicle <id> receives - every other
             vehicle's broadcast, unchanged, after range, partition, loss, bandwidth and latency
             (the model: uav_sim_bridge/network.py)
@@ -36,7 +39,7 @@ from uav_sim_bridge.network import Groups, LinkModel, NetworkModel, PartitionWin
 from uav_team_common import names
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent
-from uav_team_msgs.msg import LinkQuality, LinkQualityArray, TeamBroadcast
+from uav_team_msgs.msg import FaultReport, LinkQuality, LinkQualityArray, TeamBroadcast
 
 PARAMS = (
     Param(
@@ -143,6 +146,8 @@ class NetworkEmulator(Node):
         self.unnamed = 0
         self.pub_qos = self.create_publisher(LinkQualityArray, names.SIM_NETWORK_STATS, names.COMMAND_QOS)
         self.create_subscription(TeamBroadcast, names.TEAM_BROADCAST, self._on_broadcast, BROADCAST_IN_QOS, raw=True)
+        self.comm_faults: dict[str, set[float]] = {}  # vehicle -> onset times of its active comm_loss faults
+        self.create_subscription(FaultReport, names.SIM_FAULTS, self._on_fault, names.EVENT_QOS)
         self.delivery_timer = self.create_timer(1.0, self._on_delivery_timer, autostart=False)
         self.create_timer(1.0 / p["stats_rate"], self._publish_stats)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -200,6 +205,21 @@ class NetworkEmulator(Node):
 
     def _on_delivery_timer(self) -> None:
         self._deliver(self._now())
+
+    def _on_fault(self, msg: FaultReport) -> None:
+        """Ground truth of an injected fault: a comm_loss takes the vehicle's radio down while it lasts."""
+        if msg.fault != FaultReport.FAULT_COMM_LOSS:
+            return
+        vid = msg.vehicle_id.strip().strip("/")
+        active = self.comm_faults.setdefault(vid, set())
+        if msg.active:
+            active.add(msg.onset_time)
+        else:
+            active.discard(msg.onset_time)
+        down = bool(active)
+        if down != (vid in self.model.links_down):
+            self.model.set_link_down(vid, down)
+            self.get_logger().warn(f"{vid}: radio {'down (comm_loss fault)' if down else 'back up'}")
 
     # -- statistics -----------------------------------------------------------------
     def _publish_stats(self) -> None:

@@ -3,9 +3,13 @@
     ros2 run uav_sim_bridge sim_bridge --ros-args -p scenario_file:=circle5.yaml [-p lockstep:=true]
 
 Publishes   /clock, /<id>/sim/odom (nav_msgs/Odometry, ground truth: pose ENU,
-            twist in base_link FLU), /<id>/autopilot/status (AutopilotStatus),
-            /sim/ground_truth (TrackArray: every vehicle and target)
-Subscribes  /<id>/autopilot/setpoint (AutopilotSetpoint)
+            twist in base_link FLU), /<id>/sim/gps (sensor_msgs/NavSatFix: the
+            vehicle's GPS receiver, noise and GPS faults; NO_FIX with NaN position
+            while the GPS is lost), /<id>/autopilot/status (AutopilotStatus),
+            /sim/ground_truth (TrackArray: every vehicle and target),
+            /sim/faults (FaultReport: ground truth of injected faults)
+Subscribes  /<id>/autopilot/setpoint (AutopilotSetpoint: every mode, for every
+            vehicle model - semantics in uav_sim_bridge/models/setpoint_modes.py)
 
 Time: real time at `real_time_factor`, or lockstep: at every control tick
 (`lockstep_rate`) the simulator waits until every vehicle's setpoint stamped
@@ -30,13 +34,18 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from uav_sim_bridge import names
 from uav_sim_bridge.frames import quaternion_from_euler
 from uav_sim_bridge.mavlink_endpoint import MavlinkVehicleEndpoint
-from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand
-from uav_sim_bridge.scenario import ConfigError, VehicleSpec, check_vehicle_id, load_scenario
-from uav_sim_bridge.sim_core import Periodic, TeamSimulator, mavlink_command, setpoint_is_valid
+from uav_sim_bridge.mavlink_signing import SigningConfig, load_key_file
+from uav_sim_bridge.models.gps import GpsFix, GpsParams
+from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, MODE_NAMES, Setpoint
+from uav_sim_bridge.models.types import AircraftState
+from uav_sim_bridge.scenario import HOVERING_MODELS, ConfigError, VehicleSpec, check_vehicle_id, load_scenario
+from uav_sim_bridge.sim_core import FAULTS, Periodic, TeamSimulator, mavlink_command
+from uav_team_common.names import SIM_GPS  # not re-exported by uav_sim_bridge.names (yet)
 from uav_team_common.params import Param, declare
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
 from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
@@ -46,7 +55,13 @@ FAULT_CODES = {
     "engine_out": FaultReport.FAULT_ENGINE_OUT,
     "surface_stuck": FaultReport.FAULT_SURFACE_STUCK,
     "heartbeat_loss": FaultReport.FAULT_HEARTBEAT_LOSS,
+    "gps_loss": FaultReport.FAULT_GPS_LOSS,
+    "gps_bias": FaultReport.FAULT_GPS_BIAS,
+    "sensor_noise": FaultReport.FAULT_SENSOR_NOISE,
+    "comm_loss": FaultReport.FAULT_COMM_LOSS,
 }
+assert set(FAULT_CODES) == set(FAULTS)
+assert all(getattr(AutopilotSetpoint, f"MODE_{name}") == code for code, name in MODE_NAMES.items())
 FAULT_NAMES = {code: name for name, code in FAULT_CODES.items()}
 
 PARAMS = (
@@ -74,8 +89,20 @@ PARAMS = (
     Param(
         "setpoint_timeout", 1.0, "A vehicle whose setpoints are older than this holds its last command", "s", 0.05, 60.0
     ),
+    Param(
+        "loiter_radius",
+        LOITER_RADIUS,
+        "Fixed-wing loiter radius of HOLD, POSITION, RETURN, LAND (raised to 1.25 x the minimum turn radius)",
+        "m",
+        1.0,
+        10000.0,
+    ),
+    Param("gps_rate", 10.0, "Rate of /<id>/sim/gps", "Hz", 0.1, 100.0),
+    Param("gps_noise_horizontal", 1.0, "GPS noise, 1-sigma, per horizontal axis (white)", "m", 0.0, 1000.0),
+    Param("gps_noise_vertical", 2.0, "GPS noise, 1-sigma, vertical (white)", "m", 0.0, 1000.0),
     Param("duration", -1.0, "Stop after this much simulated time; -1 = the scenario's, 0 = never", "s", -1.0, 1e7),
     Param("record_dir", "", "If set, write the ground-truth time series there (trajectories.csv)"),
+    Param("mavlink_signing_key_file", "", "MAVLink 2 signing key of the vehicles' MAVLink endpoints ('' = no signing)"),
 )
 
 
@@ -111,7 +138,10 @@ class SimBridge(Node):
             raise ConfigError("<parameter>", "scenario_file", "required: the scenario YAML to simulate")
         self.p = p
         self.scenario = load_scenario(_resolve(p["scenario_file"]))
-        self.sim = TeamSimulator(self.scenario, p["physics_rate"], p["autopilot_rate"])
+        gps = GpsParams(p["gps_noise_horizontal"], p["gps_noise_vertical"])
+        self.sim = TeamSimulator(
+            self.scenario, p["physics_rate"], p["autopilot_rate"], loiter_radius=p["loiter_radius"], gps=gps
+        )
         self.ids = self.scenario.vehicle_ids()
         self.duration = self.scenario.duration if p["duration"] < 0 else p["duration"]
         pr = p["physics_rate"]
@@ -119,6 +149,7 @@ class SimBridge(Node):
             "odom": Periodic(p["odom_rate"], pr),
             "status": Periodic(p["status_rate"], pr),
             "truth": Periodic(p["ground_truth_rate"], pr),
+            "gps": Periodic(p["gps_rate"], pr),
             "clock": Periodic(p["clock_rate"], pr),
             "tick": Periodic(p["lockstep_rate"], pr),
             "intake": Periodic(p["lockstep_rate"], pr),
@@ -131,6 +162,7 @@ class SimBridge(Node):
         self.records: list[tuple] = []
         self.pub_odom: dict = {}
         self._odom_msgs: dict[str, Odometry] = {}
+        self.pub_gps: dict = {}
         self.pub_status: dict = {}
         self.sub_setpoint: dict = {}
 
@@ -144,10 +176,16 @@ class SimBridge(Node):
         self.create_service(InjectFault, names.INJECT_FAULT_SRV, self._on_inject_fault)
         self.mavlink: dict[str, MavlinkVehicleEndpoint] = {}
         o = self.scenario.origin
+        key_file = p["mavlink_signing_key_file"]
+        signing = SigningConfig(load_key_file(key_file)) if key_file else None  # a bad key: ValueError, exit 2
         for i, v in enumerate(self.scenario.vehicles):
             if v.mavlink_port:
                 self.mavlink[v.id] = MavlinkVehicleEndpoint(
-                    system_id=i + 1, port=v.mavlink_port, vehicle_type="multirotor", origin=(o.lat, o.lon, o.alt)
+                    system_id=i + 1,
+                    port=v.mavlink_port,
+                    vehicle_type="multirotor",
+                    origin=(o.lat, o.lon, o.alt),
+                    signing=signing,
                 )
                 self.lockstep_members.discard(v.id)  # flown by its MAVLink client, not by ROS setpoints
                 self.get_logger().info(f"{v.id}: MAVLink endpoint on udp 127.0.0.1:{v.mavlink_port}, system id {i + 1}")
@@ -165,6 +203,7 @@ class SimBridge(Node):
         self.answered[v] = -math.inf
         self.rejected[v] = 0
         self.pub_odom[v] = self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS)
+        self.pub_gps[v] = self.create_publisher(NavSatFix, names.vehicle_topic(v, SIM_GPS), names.SENSOR_QOS)
         self.pub_status[v] = self.create_publisher(
             AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS
         )
@@ -178,6 +217,7 @@ class SimBridge(Node):
     def _unwire(self, v: str) -> None:
         self._odom_msgs.pop(v, None)
         self.destroy_publisher(self.pub_odom.pop(v))
+        self.destroy_publisher(self.pub_gps.pop(v))
         self.destroy_publisher(self.pub_status.pop(v))
         self.destroy_subscription(self.sub_setpoint.pop(v))
         for d in (self.last_setpoint, self.answered, self.rejected):
@@ -195,7 +235,7 @@ class SimBridge(Node):
         )
         try:
             check_vehicle_id(spec.id)
-            if spec.airspeed <= 0:
+            if spec.airspeed <= 0 and spec.model not in HOVERING_MODELS:
                 raise ValueError(f"speed must be > 0 m/s for a fixed-wing start, got {spec.airspeed}")
             self.sim.add_vehicle(spec)
         except ValueError as exc:
@@ -262,7 +302,7 @@ class SimBridge(Node):
                 raise ValueError(
                     f"fault code {req.fault} is not simulated yet (simulated: "
                     + ", ".join(f"{c}={n}" for c, n in sorted(FAULT_NAMES.items()))
-                    + "; GPS, sensor-noise and comm faults need the GPS / link models of a later issue)"
+                    + ")"
                 )
             res.message = self._start_fault(req.vehicle_id, name, req.magnitude, req.duration)
             res.success = True
@@ -279,7 +319,7 @@ class SimBridge(Node):
             ep.update_state(v.state(), throttle=v.throttle)
             if ep.poll(self.sim.t):
                 intent = ep.intent()
-                v.set_command(mavlink_command(intent))
+                self.sim.set_command(vid, mavlink_command(intent))
                 self.get_logger().info(
                     f"{vid}: MAVLink {intent.mode} {'armed' if intent.armed else 'disarmed'}: {intent.kind}"
                 )
@@ -305,18 +345,19 @@ class SimBridge(Node):
         if vid in self.mavlink:
             self._reject(vid, "this vehicle is flown by its MAVLink client")
             return
-        if m.mode == AutopilotSetpoint.MODE_HOLD:
-            self.last_setpoint[vid] = self.sim.t
-            return  # keep flying the current command
-        if m.mode != AutopilotSetpoint.MODE_HEADING_ALT_SPEED:
-            self._reject(vid, f"mode {m.mode} is not supported by the fixed-wing autopilot (HEADING_ALT_SPEED, HOLD)")
-            return
-        cmd = HeadingAltSpeedCommand(yaw=m.yaw, yaw_rate=m.yaw_rate, altitude=m.altitude, airspeed=m.airspeed)
-        why = setpoint_is_valid(cmd)
+        sp = Setpoint(
+            mode=m.mode,
+            yaw=m.yaw,
+            yaw_rate=m.yaw_rate,
+            altitude=m.altitude,
+            airspeed=m.airspeed,
+            position=(m.position.x, m.position.y, m.position.z),
+            velocity=(m.velocity.x, m.velocity.y, m.velocity.z),
+        )
+        why = self.sim.set_setpoint(vid, sp)
         if why:
             self._reject(vid, why)
             return
-        self.sim.set_command(vid, cmd)
         self.last_setpoint[vid] = self.sim.t
 
     def _reject(self, vid: str, why: str) -> None:
@@ -348,7 +389,7 @@ class SimBridge(Node):
     def _publish(self, force_clock: bool = False) -> bool:
         """Publish whatever is due at this step; True if anything was."""
         k, t = self.sim.k, self.sim.t
-        due = {name: self.sched[name].due(k) for name in ("clock", "odom", "status", "truth")}
+        due = {name: self.sched[name].due(k) for name in ("clock", "odom", "status", "truth", "gps")}
         if force_clock:
             due["clock"] = True
         if not any(due.values()):
@@ -356,10 +397,13 @@ class SimBridge(Node):
         stamp = _stamp(t)
         if due["clock"]:
             self.pub_clock.publish(Clock(clock=stamp))
-        states = self.sim.states() if (due["odom"] or due["truth"]) else {}
+        states = self.sim.states() if (due["odom"] or due["truth"] or due["gps"]) else {}
         if due["odom"]:
             for vid, s in states.items():
                 self.pub_odom[vid].publish(self._odom(vid, s, stamp))
+        if due["gps"]:
+            for vid, s in states.items():
+                self.pub_gps[vid].publish(self._gps(vid, self.sim.gps_fix(vid, s), stamp))
         if due["status"]:
             for vid in self.ids:
                 if not self._heartbeat_lost(vid):
@@ -379,18 +423,35 @@ class SimBridge(Node):
                     )
         return True
 
+    def _gps(self, vid: str, fix: GpsFix, stamp) -> NavSatFix:
+        m = NavSatFix()
+        m.header.stamp = stamp
+        m.header.frame_id = f"{vid}/base_link"
+        m.status.service = NavSatStatus.SERVICE_GPS
+        m.status.status = NavSatStatus.STATUS_FIX if fix.fix else NavSatStatus.STATUS_NO_FIX
+        m.latitude, m.longitude, m.altitude = float(fix.lat), float(fix.lon), float(fix.alt)
+        if fix.fix:  # ENU about the fix (sensor_msgs/NavSatFix)
+            h, v = fix.sigma_horizontal**2, fix.sigma_vertical**2
+            m.position_covariance = [h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v]
+            m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+        else:
+            m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+        return m
+
     def _status(self, vid: str, t: float, stamp) -> AutopilotStatus:
         age = t - self.last_setpoint[vid]
+        ap = self.sim.autopilots[vid]
         m = AutopilotStatus(vehicle_id=vid, autopilot_type=AutopilotStatus.AUTOPILOT_SIMULATED)
         m.header.stamp = stamp
         m.vehicle_model = self.sim.models[vid]
-        m.mode = "HEADING_ALT_SPEED" if age <= self.p["setpoint_timeout"] else "HOLD_LAST_SETPOINT"
-        m.setpoint_mode = AutopilotSetpoint.MODE_HEADING_ALT_SPEED
-        m.armed, m.link_ok = True, True
+        # The mode being flown (a stale setpoint keeps being flown: see last_setpoint_age).
+        m.mode = self.mavlink[vid].mode if vid in self.mavlink else ap.mode_name
+        m.setpoint_mode = ap.mode
+        m.armed, m.link_ok = ap.armed, True
         m.last_setpoint_age = float(age) if math.isfinite(age) else -1.0
         m.battery_fraction = float("nan")
         m.fuel_fraction = float("nan")
-        m.throttle = self.sim.vehicles[vid].throttle
+        m.throttle = float(ap.throttle)
         m.active_faults = [FAULT_CODES[f.fault] for f in self.sim.active_faults(vid)]
         return m
 
