@@ -63,7 +63,9 @@ start() {  # name, command...
 SIM=(-p use_sim_time:=true)
 VLIST="[$VEHICLES]"
 start network ros2 run uav_sim_bridge network_emulator --ros-args "${SIM[@]}" -p vehicles:="$VLIST"
-start level1 ros2 run uav_level1_vehicle level1_stack --vehicles "$VEHICLES" --ros-args "${SIM[@]}"
+PACE=()
+[ "$LOCKSTEP" = true ] && PACE=(-p lockstep_guidance_lag:=0.3)  # level 2 paces the lockstep run too
+start level1 ros2 run uav_level1_vehicle level1_stack --vehicles "$VEHICLES" --ros-args "${SIM[@]}" "${PACE[@]}"
 start level2 ros2 run uav_level2_formation level2_stack --vehicles "$VEHICLES" --ros-args "${SIM[@]}"
 start level3 ros2 run uav_level3_planning mission_planning_agent --ros-args "${SIM[@]}" -p mission_file:="$MISSION"
 echo "[team] vehicles $VEHICLES; logs in $LOGS"

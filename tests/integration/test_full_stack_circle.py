@@ -34,7 +34,15 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     sim_time = ("-p", "use_sim_time:=true")
     truth = probe.subscribe(TrackArray, SIM_GROUND_TRUTH, SENSOR_QOS)
     alarms = [probe.subscribe(FaultReport, vehicle_topic(v, FDI_FAULTS), EVENT_QOS) for v in ids]
-    launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", vehicles), name="level1")
+    launcher.run(
+        "uav_level1_vehicle",
+        "level1_stack",
+        *sim_time,
+        "-p",
+        "lockstep_guidance_lag:=0.3",
+        args=("--vehicles", vehicles),
+        name="level1",
+    )  # fmt: skip  (lockstep pacing: a lagging level 2 slows the run instead of flying stale guidance)
     launcher.run("uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", vehicles), name="level2")
     launcher.run(
         "uav_level3_planning", "mission_planning_agent", *sim_time, "-p", f"mission_file:={MISSION}", name="level3"

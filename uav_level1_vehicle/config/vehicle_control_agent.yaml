@@ -3,13 +3,35 @@
 # Use: ros2 run uav_level1_vehicle vehicle_control_agent --ros-args --params-file <this file>
 /**:
   ros__parameters:
-    rate: 20.0  # Setpoint rate (the simulator's lockstep rate must match) [Hz], range [1.0, 200.0]
-    guidance_timeout: 1.0  # Guidance older than this is stale: the vehicle holds [s], range [0.05, 60.0]
-    initial_order: "hold"  # Order at start-up: hold or follow_guidance
-    min_airspeed: 10.0  # Envelope: minimum airspeed [m/s], range [0.0, 100.0]
-    max_airspeed: 22.0  # Envelope: maximum airspeed [m/s], range [0.0, 100.0]
-    max_bank_deg: 30.0  # Envelope: maximum bank angle [deg], range [1.0, 80.0]
-    min_altitude: 20.0  # Envelope/geofence: minimum altitude (ENU z) [m], range [-1000.0, 10000.0]
-    max_altitude: 400.0  # Envelope/geofence: maximum altitude (ENU z) [m], range [-1000.0, 10000.0]
-    hold_radius: 0.0  # Loiter radius when holding; 0 = 1.5 x minimum turn radius [m], range [0.0, 10000.0]
+    setpoint_rate: 20.0  # Setpoint rate (the simulator's lockstep rate must match) [Hz], range [1.0, 200.0]
     resend_period: 0.5  # Wall time without a published setpoint after which one is sent anyway (covers a lockstep simulator waiting on a tick whose message was lost) [s], range [0.05, 60.0]
+    vehicle_type: "auto"  # auto (from autopilot/status vehicle_model: f450 = multirotor, zagi_mav / unicycle = fixed wing), fixed_wing or multirotor
+    initial_order: "hold"  # Order at start-up: hold or follow_guidance
+    guidance_timeout: 1.0  # Guidance older than this is stale: the vehicle holds [s], range [0.05, 60.0]
+    lockstep_guidance_lag: 0.0  # Lockstep pacing: while following guidance, hold back a tick's setpoint (the lockstep simulator waits for it) until the guidance is at most this old, so a lagging level 2 slows the run instead of flying stale commands; 0 = off. Guidance older than guidance_timeout is not waited for (the vehicle holds) [s], range [0.0, 10.0]
+    lockstep_wait_max: 2.0  # Longest wall time a tick's setpoint is held back for guidance [s], range [0.01, 60.0]
+    guidance_loss_return: 30.0  # Hold time after a loss of guidance (while following it) before returning home; 0 = never [s], range [0.0, 3600.0]
+    geofence: [-5000.0, -5000.0, 5000.0, 5000.0]  # Geofence in the ENU map frame: 4 numbers = box [x_min, y_min, x_max, y_max], an even count >= 6 = polygon [x1, y1, x2, y2, ...] (m)
+    min_altitude: 20.0  # Geofence floor (ENU z) for orders and guidance [m], range [-1000.0, 10000.0]
+    max_altitude: 400.0  # Geofence ceiling (ENU z) for orders and guidance [m], range [-1000.0, 10000.0]
+    home_from_first_state: true  # Home = the first state received (else the `home` parameter)
+    home: [0.0, 0.0, 0.0]  # Home [x, y, z] in the ENU map frame, when home_from_first_state is false (m)
+    return_altitude: 0.0  # Fixed-wing rtl altitude; 0 = the altitude when the return begins [m], range [0.0, 10000.0]
+    ground_altitude: 0.0  # ENU z of the ground [m], range [-1000.0, 10000.0]
+    landed_height: 1.0  # On the ground: below this height above the ground and slower than 0.5 m/s [m], range [0.0, 100.0]
+    min_airspeed: 14.0  # Fixed-wing envelope: minimum airspeed [m/s], range [0.0, 100.0]
+    max_airspeed: 20.0  # Fixed-wing envelope: maximum airspeed [m/s], range [0.0, 100.0]
+    cruise_airspeed: 15.0  # Fixed wing: airspeed of orders that give none [m/s], range [0.0, 100.0]
+    max_bank_deg: 30.0  # Fixed-wing envelope: maximum bank angle [deg], range [1.0, 80.0]
+    max_climb_rate: 2.5  # Fixed-wing envelope: maximum climb rate [m/s], range [0.1, 50.0]
+    max_sink_rate: 2.5  # Fixed-wing envelope: maximum sink rate [m/s], range [0.1, 50.0]
+    loiter_radius: 0.0  # Fixed-wing loiter radius (hold, end of goto, rtl); 0 = 1.5 x minimum turn radius [m], range [0.0, 10000.0]
+    arrival_tolerance: 10.0  # Fixed wing: goto/orbit complete within this of the circle [m], range [0.1, 1000.0]
+    altitude_tolerance: 5.0  # Fixed wing: an altitude is reached within this [m], range [0.1, 1000.0]
+    multirotor_max_speed: 10.0  # Multirotor envelope: maximum horizontal speed [m/s], range [0.1, 100.0]
+    multirotor_cruise_speed: 5.0  # Multirotor: horizontal speed of orders that give none [m/s], range [0.1, 100.0]
+    multirotor_max_tilt_deg: 30.0  # Multirotor envelope: maximum tilt (sets the tightest orbit) [deg], range [1.0, 80.0]
+    multirotor_max_climb_rate: 3.0  # Multirotor envelope: maximum climb rate [m/s], range [0.1, 50.0]
+    multirotor_max_descent_rate: 2.0  # Multirotor envelope: maximum descent rate [m/s], range [0.1, 50.0]
+    multirotor_arrival_radius: 2.0  # Multirotor: goto complete within this distance [m], range [0.1, 1000.0]
+    multirotor_altitude_tolerance: 1.0  # Multirotor: an altitude is reached within this [m], range [0.1, 1000.0]
