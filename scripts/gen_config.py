@@ -20,7 +20,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 AGENTS = {
-    "uav_sim_bridge": ["sim_bridge", "network_emulator", "recorder", "mavlink_bridge"],
+    "uav_sim_bridge": ["sim_bridge", "network_emulator", "recorder", "mavlink_bridge", "px4_hil"],
     "uav_level1_vehicle": ["sensing_agent", "vehicle_control_agent", "communication_agent"],
     "uav_level2_formation": [
         "formation_control_agent",

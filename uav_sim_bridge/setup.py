@@ -36,6 +36,7 @@ setup(
             "network_emulator = uav_sim_bridge.nodes.network_emulator:main",
             "recorder = uav_sim_bridge.nodes.recorder:main",
             "mavlink_bridge = uav_sim_bridge.nodes.mavlink_bridge:main",
+            "px4_hil = uav_sim_bridge.nodes.px4_hil:main",
         ],
     },
 )

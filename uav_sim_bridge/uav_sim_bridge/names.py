@@ -18,3 +18,7 @@ from uav_team_common.names import (  # noqa: F401  (re-exported)
     SPAWN_VEHICLE_SRV,
     vehicle_topic,
 )
+
+#: nav_msgs/Odometry, ODOM_QOS, per vehicle: the ground truth of a vehicle whose physics serves an autopilot in
+#: the loop (px4_hil). Not sim/odom: with PX4 in the loop that is the autopilot's own estimate, from mavlink_bridge.
+SIM_TRUTH_ODOM = "sim/truth_odom"

@@ -50,3 +50,12 @@ def read_wind(f: jsbsim.FGFDMExec) -> np.ndarray:
     """Current steady wind (air-mass velocity), ENU, m/s."""
     ned = np.array([f["atmosphere/wind-north-fps"], f["atmosphere/wind-east-fps"], f["atmosphere/wind-down-fps"]])
     return frames.ned_to_enu(ned * frames.FT_TO_M)
+
+
+def read_specific_force(f: jsbsim.FGFDMExec) -> np.ndarray:
+    """Specific force at the CG, FLU body, m/s^2: every force but gravity over the mass (aerodynamics,
+    propulsion, ground reactions, external forces), i.e. what an accelerometer there measures
+    ([0, 0, +9.81] FLU at rest). JSBSim's totals of the last integration step (lbf / slug = ft/s^2)."""
+    k = frames.FT_TO_M / float(f["inertia/mass-slugs"])
+    frd = np.array([f["forces/fbx-total-lbs"], f["forces/fby-total-lbs"], f["forces/fbz-total-lbs"]]) * k
+    return frames.frd_to_flu(frd)
