@@ -15,3 +15,15 @@ def test_ruff_is_clean(cmd):
     assert ruff, "ruff is not installed (it is in requirements.txt): run scripts/setup.sh"
     r = subprocess.run([ruff, *cmd, "."], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_test_module_basenames_are_unique():
+    # pytest imports test modules by basename (the test folders are not packages): two files with one name
+    # make the whole collection fail
+    seen: dict[str, Path] = {}
+    clashes = []
+    for p in sorted((REPO / "tests").rglob("test_*.py")):
+        if p.name in seen:
+            clashes.append(f"{seen[p.name].relative_to(REPO)} and {p.relative_to(REPO)}")
+        seen.setdefault(p.name, p)
+    assert not clashes, clashes
