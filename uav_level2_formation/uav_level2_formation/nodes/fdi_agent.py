@@ -131,10 +131,13 @@ class FdiAgent(Node):
         )  # fmt: skip
         m.header.stamp = self.get_clock().now().to_msg()
         self.pub.publish(m)
-        log = self.get_logger().error if d.active else self.get_logger().info
-        log(
+        text = (
             f"{NAMES.get(d.fault, d.fault)} {'detected' if d.active else 'cleared'} ({d.description}); action: {action}"
         )
+        if d.active:  # one call site per severity: rclpy refuses a site whose severity changes
+            self.get_logger().error(text)
+        else:
+            self.get_logger().info(text)
         order = ORDERS.get(action)
         if not d.active and d.fault in self._left_formation:
             self._left_formation.discard(d.fault)
@@ -152,8 +155,10 @@ class FdiAgent(Node):
     def _on_ack(self, order: str, fut) -> None:
         res = fut.result()
         if res is not None:
-            log = self.get_logger().info if res.accepted else self.get_logger().error
-            log(f"reconfiguration '{order}': {'accepted' if res.accepted else 'refused'}: {res.message}")
+            if res.accepted:
+                self.get_logger().info(f"reconfiguration '{order}': accepted: {res.message}")
+            else:
+                self.get_logger().error(f"reconfiguration '{order}': refused: {res.message}")
 
     def _diagnostics(self) -> None:
         st = DiagnosticStatus(name=f"{self.get_namespace().strip('/')}/fdi_agent", hardware_id=self.vehicle_id)

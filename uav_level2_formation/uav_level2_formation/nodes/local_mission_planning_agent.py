@@ -150,8 +150,10 @@ class LocalMissionPlanningAgent(Node):
             return
         if order == self.order:
             self.order_acked = res.accepted
-        log = self.get_logger().info if res.accepted else self.get_logger().error
-        log(f"vehicle control {'accepted' if res.accepted else 'refused'} '{order}': {res.message}")
+        if res.accepted:  # one call site per severity: rclpy refuses a site whose severity changes
+            self.get_logger().info(f"vehicle control accepted '{order}': {res.message}")
+        else:
+            self.get_logger().error(f"vehicle control refused '{order}': {res.message}")
 
     def _publish_status(self, task_id: str, state: int, progress: float, message: str = "") -> None:
         m = TaskStatus(vehicle_id=self.vehicle_id, plan_id=self.assignment.plan_id, task_id=task_id, state=state)
