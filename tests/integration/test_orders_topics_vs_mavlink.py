@@ -62,7 +62,7 @@ def _fly(launcher, probe, tmp_path, via_mavlink: bool) -> dict:
             name="bridge",
         )  # fmt: skip
     launcher.run("uav_level1_vehicle", "sensing_agent", "-r", "__ns:=/uav1", *sim_time, name=f"sensing_{kind}")
-    launcher.run("uav_level1_vehicle", "vehicle_control_agent", "-r", "__ns:=/uav1", *sim_time, name=f"vc_{kind}")
+    vc = launcher.run("uav_level1_vehicle", "vehicle_control_agent", "-r", "__ns:=/uav1", *sim_time, name=f"vc_{kind}")
     truth = probe.subscribe(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
     status = probe.subscribe(AutopilotStatus, names.vehicle_topic("uav1", names.AUTOPILOT_STATUS), names.COMMAND_QOS)
 
@@ -80,6 +80,9 @@ def _fly(launcher, probe, tmp_path, via_mavlink: bool) -> dict:
         probe.spin_until(
             lambda: status and status[-1].vehicle_model in ("f450", "quadrotor"), 60.0, f"{kind}: autopilot status"
         )
+        # The probe hearing the status does not mean vehicle control has: wait until the agent says it knows the
+        # type (it refuses orders that need the envelope until then).
+        probe.spin_until(lambda: "vehicle model '" in vc.output(), 30.0, f"{kind}: vehicle control learns the type")
         res = probe.call(VehicleCommand, names.vehicle_topic("uav1", names.VEHICLE_COMMAND_SRV), req, timeout=30.0)
         assert res.accepted, (kind, kw, res.message)
 
