@@ -7,3 +7,4 @@
     lookahead: 8.0  # Horizon for predicted closest approach; 0 = react only inside the radius [s], range [0.0, 120.0]
     max_bank_deg: 30.0  # Bank limit that sets the avoidance turn rate [deg], range [1.0, 80.0]
     detection_timeout: 1.0  # Detections older than this are ignored [s], range [0.01, 60.0]
+    neighbor_timeout: 1.0  # Neighbour-table entries older than this are ignored [s], range [0.01, 60.0]

@@ -1,7 +1,10 @@
 """obstacle_avoidance_agent: safety filter between formation control and vehicle control.
 
 Subscribes  formation/command (GuidanceCommand), state (VehicleState),
-            sensing/detections (DetectionArray: nearby vehicles)
+            comm/neighbors (NeighborTable: the team vehicles' own reports,
+            not limited by the detector's range), sensing/detections
+            (DetectionArray: other vehicles the detector sees; a vehicle in
+            both counts once, by its own report)
 Publishes   guidance/command (GuidanceCommand): the formation command unchanged
             while every neighbour is clear, else a turn away from the most
             threatening one (modified=true, reason says who and why)
@@ -19,7 +22,7 @@ from uav_level2_formation import names
 from uav_level2_formation.avoidance.separation import filter_heading_rate
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, VehicleState
+from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, NeighborTable, VehicleState
 
 G = 9.80665
 
@@ -30,6 +33,7 @@ PARAMS = (
     ),
     Param("max_bank_deg", 30.0, "Bank limit that sets the avoidance turn rate", "deg", 1.0, 80.0),
     Param("detection_timeout", 1.0, "Detections older than this are ignored", "s", 0.01, 60.0),
+    Param("neighbor_timeout", 1.0, "Neighbour-table entries older than this are ignored", "s", 0.01, 60.0),
 )
 
 
@@ -42,14 +46,17 @@ class ObstacleAvoidanceAgent(Node):
         self.lookahead = p["lookahead"]
         self.tan_bank = math.tan(math.radians(p["max_bank_deg"]))
         self.detection_timeout = p["detection_timeout"]
+        self.neighbor_timeout = p["neighbor_timeout"]
         self.state: VehicleState | None = None
         self.detections: DetectionArray | None = None
+        self.neighbor_table: NeighborTable | None = None
         self.interventions = 0
 
         self.pub = self.create_publisher(GuidanceCommand, names.GUIDANCE_COMMAND, names.COMMAND_QOS)
         self.create_subscription(GuidanceCommand, names.FORMATION_COMMAND, self._on_command, names.COMMAND_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(DetectionArray, names.DETECTIONS, self._on_detections, names.SENSOR_QOS)
+        self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbor_table, names.SENSOR_QOS)
 
     def _on_state(self, msg: VehicleState) -> None:
         if state_is_finite(msg):
@@ -58,14 +65,32 @@ class ObstacleAvoidanceAgent(Node):
     def _on_detections(self, msg: DetectionArray) -> None:
         self.detections = msg
 
+    def _on_neighbor_table(self, msg: NeighborTable) -> None:
+        self.neighbor_table = msg
+
     def _neighbors(self, now: float) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Other vehicles at `now`: the team's own reports first, then what the detector sees of the rest."""
+        pos, vel, ids = [], [], []
+        table = self.neighbor_table
+        if table is not None:
+            t_tab = stamp_to_s(table.header.stamp)
+            for n in table.neighbors:
+                age = n.age + (now - t_tab)
+                if n.vehicle_id == self.vehicle_id or not age <= self.neighbor_timeout:
+                    continue
+                v = np.array([n.velocity.x, n.velocity.y, n.velocity.z])
+                p = np.array([n.position.x, n.position.y, n.position.z]) + v * age
+                if np.all(np.isfinite(p)) and np.all(np.isfinite(v)):
+                    pos.append(p)
+                    vel.append(v)
+                    ids.append(n.vehicle_id)
         d = self.detections
         if d is None or now - stamp_to_s(d.header.stamp) > self.detection_timeout:
-            return np.zeros((0, 3)), np.zeros((0, 3)), []
+            return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids
         dt = now - stamp_to_s(d.header.stamp)
-        pos, vel, ids = [], [], []
+        team = set(ids)
         for x in d.detections:
-            if x.object_class != Detection.CLASS_VEHICLE:
+            if x.object_class != Detection.CLASS_VEHICLE or x.object_id.split("#")[0] in team:
                 continue
             v = np.array([x.velocity.x, x.velocity.y, x.velocity.z])
             v = np.where(np.isfinite(v), v, 0.0)
