@@ -6,8 +6,11 @@ law parameters at time t from the neighbour table. A spec that cannot be flown
 raises ValueError saying why (the agent then keeps its previous formation).
 
 Spec conventions per law (gain names in FormationSpec.gain_names):
-- bearing_circular: gains k, rho, omega_max; altitude, airspeed; target_id /
-  has_center select the target bearing (seed 002).
+- bearing_circular: gains k, rho, omega_max and optionally ground_frame (1 =
+  the wind-compensated ground-track form, default; 0 = the seed's eq. (3) on
+  heading-relative bearings) and wind_rho_gain (the wind schedule of rho, 0 =
+  off); altitude, airspeed; target_id / has_center select the target bearing
+  (seed 002; laws/bearing_circular.py, "Wind").
 - differential_game: gains F (m/s^2), k_drag (1/s) and optionally any other
   DifferentialGameParams field (horizon, terminal_threshold, linear_gain,
   safety_radius, ...). The slot is the leader's position + this member's offset
@@ -90,7 +93,8 @@ def _member_index(spec: SpecView, vehicle_id: str) -> int:
 def _prepare_bearing(spec: SpecView, vehicle_id: str) -> Prepared:
     p = BearingCircularParams.from_mapping({**spec.gains, "altitude": spec.altitude, "airspeed": spec.airspeed})
     p.check_feasible()
-    summary = f"k={p.k:.4f}, rho={p.rho:g}, predicted R={p.predicted_radius:.1f} m about '{spec.target_id}'"
+    form = f"ground-track form, wind rho gain {p.wind_rho_gain:g}" if p.ground_frame else "heading form (seed literal)"
+    summary = f"k={p.k:.4f}, rho={p.rho:g}, predicted R={p.predicted_radius:.1f} m about '{spec.target_id}', {form}"
     return Prepared(spec, get_law(spec.law), 0.0, lambda t, nb, own: p, summary)
 
 

@@ -5,7 +5,8 @@ name: circle5_wind4
 description: circle5 in a steady 4 m/s wind (seed 002 wind study)
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}   # geodetic anchor of the ENU map frame
 seed: 1
-duration: 400.0          # s of simulated time
+duration: 700.0          # s of simulated time: in this wind the separation filter stretches the
+                         # transient from these starts to ~520 s (scripts/experiments/bearing_circular.py)
 wind: [4.0, 0.0, 0.0]    # m/s, ENU: air moving east at 4 m/s (seed 002, "Effect of wind")
 targets:
   - {id: t1, position: [0.0, 0.0, 0.0]}

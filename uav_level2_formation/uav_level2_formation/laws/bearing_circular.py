@@ -37,6 +37,65 @@ available as ``missing_target="zero"``; it moves the equilibrium to
 normalisation applies to agents not seen (NaN): they leave both sums.  An
 agent that sees nothing flies straight (omega = 0).
 
+Wind (deviation from the seed, which shows 2 and 4 m/s runs without analysis)
+------------------------------------------------------------------------------
+Why eq. (3) on heading-relative bearings loses the target.  Measured from the
+heading, eq. (3) is the seed's law in the frame of the air mass, where the
+target moves at -w.  Only the target term holds the ring on the target (the
+agent-agent bearings do not change when the whole ring translates): a ring
+centre offset c changes agent i's target bearing by (c . t_i)/R (t_i its
+direction of motion), its turn rate by k_t (c . t_i)/R with
+k_t = k rho / (rho + n_i), and a turn-rate change d_omega moves the centre of
+the circle flown by -R d_omega t_i; averaged over a revolution
+(<t t^T> = I/2), dc/dt = -(k_t / 2) c.  Chasing a target that drifts at |w|,
+the ring lags by |c| = 2 |w| / k_t = 2 |w| (rho + n_i) / (k rho): 240 m for
+n = 5, rho = 2, k = 0.1, |w| = 4 m/s -- more than R, so the target leaves the
+ring and the team drifts off downwind (1-3 km in 800 s) -- and still
+2 |w| / k = 0.84 R for rho -> infinity: no choice of rho fixes it.  The crab
+angle (nose vs. track, up to asin(|w|/V)) adds a once-per-turn error.
+
+The ground-track form (``ground_frame = 1``, default; :func:`ground_track_turn_rates`).
+For the unicycle, eq. (3) is a law for the curvature of the path,
+kappa = omega / V = (k / V) * (weighted mean bearing), and Theorem 1 is a
+statement about that geometry; the speed only sets how fast the path is
+flown.  In wind the ground path has direction chi (the GPS course) and speed
+V_g, so the law is applied to it:
+
+1. bearings measured from the course: alpha + (psi - chi);
+2. eq. (3) on them -> omega_c (= V kappa, the no-wind law's turn rate);
+3. the target weight raised with the wind (below): rho -> rho_eff;
+4. the heading rate that gives the ground path the curvature omega_c / V at
+   constant airspeed.  With v_g = V e_psi + w, chi' = psi' V cos(psi - chi) / V_g,
+   hence ``psi' = omega_c V_g^2 / (V^2 cos(psi - chi))``.
+
+Every ground path then obeys the no-wind law: one agent converges to the
+circle R = 2V/(pi k) about the target in any steady wind below V.  The extra
+inputs are own navigation data (heading, GPS ground velocity, airspeed) --
+no range, no relative position: the law stays bearing-only.  Without wind
+each step is the identity and this is eq. (3).  A ground speed below
+``MIN_GROUND_SPEED_RATIO`` V (or |crab| near 90 deg) falls back to eq. (3)
+on the heading.  Bearings are sampled (1 s) while the law runs at 10 Hz: the
+course rotation uses the current crab angle, and the factor of step 4 -- the
+part that varies around the orbit, V_g^2 / (V^2 cos) from 0.54 to 1.6 at
+4 m/s and V = 15 m/s -- is always fresh.
+
+What remains, and the rho schedule.  On a common ground circle at constant
+airspeed the ground speed varies between V - |w| and V + |w|: the agents
+cannot stay evenly spaced, they bunch upwind.  The uneven gaps change each
+agent's sum of bearings and eq. (3) answers with a curvature change of weight
+n_i / (rho + n_i): the ring distorts.  Measured on the unicycle (n = 3...7,
+rho = 2...10, 2 and 4 m/s; scripts/experiments/bearing_circular.py), the peak
+radius deviation is ~0.6 (|w|/V) n_i / rho of R (the 60 s mean ~0.25 of
+that): 33 % for n = 5, rho = 2, 4 m/s.  Hence the schedule
+``rho_eff = max(rho, c_w n_i |w_hat| / V)`` (:func:`wind_scheduled_rho`,
+c_w = ``wind_rho_gain`` = 10) with the vehicle's own wind estimate
+w_hat = v_g - V (cos psi, sin psi), which bounds the distortion to about
+0.6 / c_w = 6 %.  rho does not change R (Theorem 1) and without wind
+rho_eff = rho; the price is a smaller agents' share in wind, i.e. slower
+re-spacing -- and even spacing is out of reach in wind anyway.
+``ground_frame = 0`` is the seed's law on heading-relative bearings,
+literally.
+
 Pure numpy: no rclpy, no global state, no I/O.
 """
 
@@ -57,6 +116,14 @@ __all__ = [
     "BearingCircularParams",
     "BearingCircularLaw",
     "turn_rates",
+    "GroundTrack",
+    "GroundTrackRates",
+    "ground_track",
+    "course_relative",
+    "wind_scheduled_rho",
+    "ground_track_turn_rates",
+    "team_turn_rates",
+    "WIND_RHO_GAIN",
     "predicted_radius",
     "gain_for_radius",
     "min_turn_radius",
@@ -65,6 +132,18 @@ __all__ = [
 
 LAW_NAME: str = "bearing_circular"
 STANDARD_GRAVITY: float = 9.80665  # m/s^2
+TWO_PI: float = 2.0 * math.pi
+#: Default gain of the wind schedule of rho (see "Wind" above): rho_eff >= WIND_RHO_GAIN * n_i * |w| / V.
+WIND_RHO_GAIN: float = 10.0
+#: Below this fraction of the airspeed the ground course is not trusted (heading form used).
+MIN_GROUND_SPEED_RATIO: float = 0.2
+
+
+def wrap_pi(angle: ArrayLike) -> NDArray[np.float64]:
+    """Wrap angles (rad) to (-pi, pi]; NaN stays NaN."""
+    a = np.asarray(angle, dtype=float)
+    w = math.pi - np.mod(math.pi - a, TWO_PI)
+    return np.where(w <= -math.pi, w + TWO_PI, w)
 
 
 def _finite_positive(value: float, name: str, unit: str) -> float:
@@ -108,7 +187,7 @@ def turn_rates(
     alpha_target: ArrayLike | None,
     alpha_others: ArrayLike,
     k: float,
-    rho: float,
+    rho: float | ArrayLike,
     omega_max: float = math.inf,
     missing_target: Literal["drop", "zero"] = "drop",
 ) -> NDArray[np.float64]:
@@ -124,7 +203,8 @@ def turn_rates(
             see ``uav_level1_vehicle.core.bearings.bearing_matrix``).
             Leading batch dims are allowed: (..., N, K) with (..., N).
         k: gain, 1/s (> 0).
-        rho: pursuit gain, the target's weight (>= 0).
+        rho: pursuit gain, the target's weight (>= 0); a scalar or one per
+            agent, (N,) (the wind-scheduled weight of :func:`wind_scheduled_rho`).
         omega_max: turn-rate limit, rad/s (> 0; inf = none).
         missing_target: how a missing target bearing is weighted (see module
             docstring): "drop" (default) removes rho from the denominator,
@@ -140,18 +220,19 @@ def turn_rates(
     seen = np.isfinite(others)
     num = np.where(seen, others, 0.0).sum(axis=-1)
     den = seen.sum(axis=-1).astype(float)
+    rho_a = np.broadcast_to(np.asarray(rho, dtype=float), num.shape)
     if alpha_target is not None:
         at = np.broadcast_to(np.asarray(alpha_target, dtype=float), num.shape)
         t_seen = np.isfinite(at)
-        num = num + rho * np.where(t_seen, at, 0.0)
+        num = num + rho_a * np.where(t_seen, at, 0.0)
         if missing_target == "drop":
-            den = den + rho * t_seen
+            den = den + rho_a * t_seen
         elif missing_target == "zero":
-            den = den + rho
+            den = den + rho_a
         else:
             raise ValueError(f"missing_target must be 'drop' or 'zero', got {missing_target!r}")
     elif missing_target == "zero":
-        den = den + rho
+        den = den + rho_a
     elif missing_target != "drop":
         raise ValueError(f"missing_target must be 'drop' or 'zero', got {missing_target!r}")
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -159,13 +240,163 @@ def turn_rates(
     return np.clip(omega, -omega_max, omega_max)
 
 
-def _check_gains(k: float, rho: float, omega_max: float) -> None:
+def _check_gains(k: float, rho: float | ArrayLike, omega_max: float) -> None:
     if not (math.isfinite(k) and k > 0.0):
         raise ValueError(f"gain k must be finite and > 0 (1/s), got {k!r}")
-    if not (math.isfinite(rho) and rho >= 0.0):
+    r = np.asarray(rho, dtype=float)
+    if not np.all(np.isfinite(r) & (r >= 0.0)):
         raise ValueError(f"pursuit gain rho must be finite and >= 0, got {rho!r}")
     if not (omega_max > 0.0):  # rejects NaN; inf allowed (no limit)
         raise ValueError(f"turn-rate limit omega_max must be > 0 rad/s (inf = none), got {omega_max!r}")
+
+
+# ---------------------------------------------------------------- wind: the ground-track form
+@dataclass(frozen=True)
+class GroundTrack:
+    """Own-ship navigation terms of the ground-track form (arrays of shape (..., N)).
+
+    Attributes:
+        crab: psi - chi, heading minus ground course, rad in (-pi, pi]; 0
+            where not ``valid``.
+        ground_speed: |v_g|, m/s.
+        wind: (..., N, 2) wind estimate v_g - V (cos psi, sin psi), m/s ENU;
+            0 where not ``valid``.
+        factor: heading rate per unit of course-frame turn rate,
+            V_g^2 / (V^2 cos(crab)); 1 where not ``valid``.
+        valid: the ground velocity is usable (finite, V_g >= ``min_ground_speed_ratio`` V,
+            cos(crab) > 0.1); elsewhere the law falls back to the seed's heading form.
+    """
+
+    crab: NDArray[np.float64]
+    ground_speed: NDArray[np.float64]
+    wind: NDArray[np.float64]
+    factor: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+
+
+def ground_track(
+    heading: ArrayLike,
+    ground_velocity: ArrayLike,
+    airspeed: ArrayLike,
+    min_ground_speed_ratio: float = MIN_GROUND_SPEED_RATIO,
+) -> GroundTrack:
+    """Crab angle, wind estimate and heading-rate factor from own navigation data.
+
+    Args:
+        heading: (..., N) psi, rad ENU (the frame the bearings are measured in).
+        ground_velocity: (..., N, 2|3) GPS ground velocity, m/s ENU (z ignored).
+        airspeed: (..., N) or scalar V, m/s (> 0).
+        min_ground_speed_ratio: below this fraction of V the course is not trusted.
+    """
+    psi = np.asarray(heading, dtype=float)
+    vg = np.asarray(ground_velocity, dtype=float)[..., :2]
+    va = np.broadcast_to(np.asarray(airspeed, dtype=float), psi.shape)
+    speed = np.hypot(vg[..., 0], vg[..., 1])
+    chi = np.arctan2(vg[..., 1], vg[..., 0])
+    crab = wrap_pi(psi - chi)
+    cos_c = np.cos(crab)
+    with np.errstate(invalid="ignore"):
+        valid = (
+            np.isfinite(speed) & np.isfinite(psi) & (va > 0.0) & (speed >= min_ground_speed_ratio * va) & (cos_c > 0.1)
+        )
+    safe_va = np.where(valid, va, 1.0)
+    factor = np.where(valid, (speed / safe_va) ** 2 / np.where(valid, cos_c, 1.0), 1.0)
+    air = np.stack([va * np.cos(psi), va * np.sin(psi)], axis=-1)
+    wind = np.where(valid[..., None], vg - air, 0.0)
+    return GroundTrack(np.where(valid, crab, 0.0), speed, wind, factor, valid)
+
+
+def course_relative(alpha: ArrayLike, crab: ArrayLike) -> NDArray[np.float64]:
+    """Heading-relative bearings -> bearings relative to the ground course, in [0, 2*pi).
+
+    alpha_chi = alpha_psi + (psi - chi); ``crab`` (..., N) broadcasts over the
+    last axis of (..., N, K) bearing matrices when passed as ``crab[..., None]``.
+    NaN (not seen) stays NaN.
+    """
+    a = np.mod(np.asarray(alpha, dtype=float) + np.asarray(crab, dtype=float), TWO_PI)
+    return np.where(a >= TWO_PI, 0.0, a)
+
+
+def wind_scheduled_rho(
+    rho: float, n_seen: ArrayLike, wind_speed: ArrayLike, airspeed: ArrayLike, gain: float = WIND_RHO_GAIN
+) -> NDArray[np.float64]:
+    """Target weight raised with the wind: rho_eff = max(rho, gain * n_i * |w| / V).
+
+    Keeps the agents' share of eq. (3), n_i / rho_eff, below (V / |w|) / gain,
+    which bounds the wind-forced radius oscillation (module docstring, "Wind").
+    ``rho = 0`` (target ignored) and ``gain = 0`` (schedule off) leave rho as is.
+    """
+    n = np.asarray(n_seen, dtype=float)
+    va = np.asarray(airspeed, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        want = np.where(va > 0.0, gain * n * np.asarray(wind_speed, dtype=float) / np.where(va > 0.0, va, 1.0), 0.0)
+    want = np.where(np.isfinite(want), want, 0.0)
+    if rho <= 0.0 or gain <= 0.0:
+        return np.broadcast_to(np.float64(rho), np.broadcast_shapes(n.shape, want.shape)).copy()
+    return np.maximum(rho, want)
+
+
+@dataclass(frozen=True)
+class GroundTrackRates:
+    """Result of :func:`ground_track_turn_rates` (arrays of shape (..., N)).
+
+    Attributes:
+        omega: heading-rate command, rad/s, saturated at omega_max.
+        omega_unsaturated: the same before saturation.
+        omega_course: eq. (3) on course-relative bearings = V times the
+            commanded ground-path curvature, rad/s.
+        rho_eff: the target weight used (wind-scheduled).
+        track: the navigation terms (:class:`GroundTrack`).
+    """
+
+    omega: NDArray[np.float64]
+    omega_unsaturated: NDArray[np.float64]
+    omega_course: NDArray[np.float64]
+    rho_eff: NDArray[np.float64]
+    track: GroundTrack
+
+
+def ground_track_turn_rates(
+    alpha_target: ArrayLike | None,
+    alpha_others: ArrayLike,
+    k: float,
+    rho: float,
+    heading: ArrayLike,
+    ground_velocity: ArrayLike,
+    airspeed: ArrayLike,
+    omega_max: float = math.inf,
+    missing_target: Literal["drop", "zero"] = "drop",
+    wind_rho_gain: float = WIND_RHO_GAIN,
+) -> GroundTrackRates:
+    """Wind-compensated seed 002 law for a team (see module docstring, "Wind").
+
+    1. rotate the heading-relative bearings into the ground-course frame
+       (alpha + psi - chi), 2. raise rho with the estimated wind
+       (:func:`wind_scheduled_rho`), 3. eq. (3) gives omega_c = V kappa, the
+       ground-path curvature the unicycle law would fly, 4. command the
+       heading rate that gives that ground curvature at constant airspeed:
+       psi' = omega_c V_g^2 / (V^2 cos(psi - chi)).  With no wind (v_g = V
+       (cos psi, sin psi)) every step is the identity and this is eq. (3).
+
+    Args:
+        alpha_target, alpha_others, k, rho, omega_max, missing_target: as
+            :func:`turn_rates`, bearings measured from the heading.
+        heading: (..., N) psi, rad.  ground_velocity: (..., N, 2|3), m/s.
+        airspeed: (..., N) or scalar, m/s.
+        wind_rho_gain: gain of the rho schedule (0 = off).
+    """
+    if not (math.isfinite(wind_rho_gain) and wind_rho_gain >= 0.0):
+        raise ValueError(f"wind_rho_gain must be finite and >= 0, got {wind_rho_gain!r}")
+    _check_gains(k, rho, omega_max)
+    tr = ground_track(heading, ground_velocity, airspeed)
+    others = course_relative(alpha_others, tr.crab[..., None])
+    target = None if alpha_target is None else course_relative(alpha_target, tr.crab)
+    n_seen = np.isfinite(others).sum(axis=-1)
+    wind_speed = np.hypot(tr.wind[..., 0], tr.wind[..., 1])
+    rho_eff = wind_scheduled_rho(rho, n_seen, wind_speed, airspeed, wind_rho_gain)
+    omega_c = turn_rates(target, others, k, rho_eff, math.inf, missing_target)
+    raw = omega_c * tr.factor
+    return GroundTrackRates(np.clip(raw, -omega_max, omega_max), raw, omega_c, rho_eff, tr)
 
 
 @dataclass(frozen=True)
@@ -179,6 +410,11 @@ class BearingCircularParams:
         omega_max: vehicle turn-rate limit, rad/s (> 0; inf = none).
         altitude: altitude to hold, m (finite).
         airspeed: airspeed to hold, V in the seed, m/s (finite, > 0).
+        ground_frame: 1 (default) = the wind-compensated ground-track form
+            (:func:`ground_track_turn_rates`); 0 = the seed's eq. (3) on
+            heading-relative bearings, literally.  Identical without wind.
+        wind_rho_gain: gain of the wind schedule of rho in the ground-track
+            form, rho_eff = max(rho, wind_rho_gain * n_i * |w| / V) (>= 0; 0 = off).
     """
 
     k: float = 0.1
@@ -186,6 +422,8 @@ class BearingCircularParams:
     omega_max: float = math.inf
     altitude: float = 100.0
     airspeed: float = 15.0
+    ground_frame: float = 1.0
+    wind_rho_gain: float = WIND_RHO_GAIN
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -195,6 +433,12 @@ class BearingCircularParams:
             raise ValueError(f"altitude must be finite (m), got {self.altitude!r}")
         if not (math.isfinite(self.airspeed) and self.airspeed > 0.0):
             raise ValueError(f"airspeed must be finite and > 0 m/s, got {self.airspeed!r}")
+        if self.ground_frame not in (0.0, 1.0):
+            raise ValueError(
+                f"ground_frame must be 0 (heading form) or 1 (ground-track form), got {self.ground_frame!r}"
+            )
+        if not (math.isfinite(self.wind_rho_gain) and self.wind_rho_gain >= 0.0):
+            raise ValueError(f"wind_rho_gain must be finite and >= 0 (0 = off), got {self.wind_rho_gain!r}")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> BearingCircularParams:
@@ -231,11 +475,48 @@ class BearingCircularParams:
             )
 
 
+def team_turn_rates(
+    p: BearingCircularParams,
+    alpha_target: ArrayLike | None,
+    alpha_others: ArrayLike,
+    heading: ArrayLike,
+    ground_velocity: ArrayLike,
+) -> NDArray[np.float64]:
+    """Heading-rate commands of a whole team, (..., N) rad/s, saturated at ``p.omega_max``.
+
+    The team form of :meth:`BearingCircularLaw.compute` (experiments,
+    simulations): ``p.ground_frame`` selects :func:`ground_track_turn_rates`
+    (with V = ``p.airspeed``, the airspeed the law commands and the
+    autopilot holds) or the literal :func:`turn_rates`, which ignores the
+    heading and ground velocity.
+    """
+    if p.ground_frame:
+        return ground_track_turn_rates(
+            alpha_target,
+            alpha_others,
+            p.k,
+            p.rho,
+            heading,
+            ground_velocity,
+            p.airspeed,
+            p.omega_max,
+            wind_rho_gain=p.wind_rho_gain,
+        ).omega
+    return turn_rates(alpha_target, alpha_others, p.k, p.rho, p.omega_max)
+
+
 class BearingCircularLaw:
     """Per-vehicle :class:`~.base.FormationLaw` for seed 002 eq. (3).
 
-    Uses only ``inp.target_bearing`` and ``inp.bearings``; positions and
-    velocities in the input are ignored (the law is bearing-only).
+    Uses only ``inp.target_bearing`` and ``inp.bearings`` about the others;
+    of its own state, the ground-track form (``ground_frame = 1``) also uses
+    ``inp.yaw`` and ``inp.velocity`` (GPS) to rotate the bearings to the
+    ground course and to realise the ground curvature, with V = the
+    commanded airspeed ``airspeed`` (the seed's constant V, which the
+    autopilot holds).  ``inp.speed`` is not used: the stack's state estimate
+    has no airspeed and fills in the ground speed there, which in wind is
+    not V.  Neighbour positions and velocities are ignored (the law is
+    bearing-only).
     """
 
     name: str = LAW_NAME
@@ -249,7 +530,29 @@ class BearingCircularLaw:
         )
         others = inp.bearings[None, :]
         target = None if inp.target_bearing is None else np.array([inp.target_bearing])
-        raw = float(turn_rates(target, others, p.k, p.rho, math.inf)[0])
+        extra: dict[str, Any] = {"frame": "heading"}
+        if p.ground_frame:
+            sol = ground_track_turn_rates(
+                target,
+                others,
+                p.k,
+                p.rho,
+                np.array([inp.yaw]),
+                inp.velocity[None, :],
+                p.airspeed,
+                wind_rho_gain=p.wind_rho_gain,
+            )
+            raw = float(sol.omega_unsaturated[0])
+            tr = sol.track
+            extra = {
+                "frame": "course" if bool(tr.valid[0]) else "heading (no usable ground velocity)",
+                "crab": float(tr.crab[0]),
+                "wind_estimate": float(np.hypot(*tr.wind[0])),
+                "rho_eff": float(sol.rho_eff[0]),
+                "omega_course": float(sol.omega_course[0]),
+            }
+        else:
+            raw = float(turn_rates(target, others, p.k, p.rho, math.inf)[0])
         omega = min(raw, p.omega_max) if raw >= 0.0 else max(raw, -p.omega_max)
         return GuidanceOutput(
             mode="heading_rate",
@@ -263,5 +566,6 @@ class BearingCircularLaw:
                 "omega_unsaturated": raw,
                 "saturated": omega != raw,
                 "predicted_radius": p.predicted_radius,
+                **extra,
             },
         )
