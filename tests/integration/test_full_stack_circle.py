@@ -51,8 +51,10 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
         "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
     )
 
+    # 400 s simulated take 160 s of wall time on a quiet 2-core machine and ~640 s at load 8 (RTF 0.63); the
+    # bound stays under pytest-timeout's 900 s so a slow run fails with this message.
     probe.spin_until(
-        lambda: sim.proc.poll() is not None, timeout=600.0, what=f"the {scenario.duration:g} s lockstep run to end"
+        lambda: sim.proc.poll() is not None, timeout=840.0, what=f"the {scenario.duration:g} s lockstep run to end"
     )
     assert sim.proc.returncode == 0, sim.output()[-3000:]
     probe.spin_for(0.5)
