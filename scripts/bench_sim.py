@@ -7,10 +7,15 @@ Prints one table (and writes it as JSON with --json):
   ratio      bridge / raw  (target >= 0.5 at N = 10)
   spine      full stack in lockstep (sim_bridge + level1/level2 stacks + mission planning):
              real-time factor of the run after start-up (targets >= 10 at N = 10, >= 2 at N = 25)
-Each figure is the simulated time divided by the wall time of the stepping loop.
+Each figure is the simulated time divided by the wall time of the stepping loop. On a
+machine shared with other jobs the wall figures follow the load; the table also gives
+simulated seconds per CPU second of the process (raw: this one; bridge: the node's own,
+DDS threads included), whose ratio does not depend on the load.
+raw and bridge are measured for --bridge-sizes (default N = 1, 10, 50), the spine for
+--spine-sizes (default N = 5, 10, 25), all in one run (about 4 minutes here).
 Run after `source scripts/env.sh`:
 
-    python scripts/bench_sim.py [--sizes 5 10 25] [--seconds 30] [--json out.json]
+    python scripts/bench_sim.py [--bridge-sizes 1 10 50] [--spine-sizes 5 10 25] [--seconds 30] [--json out.json]
 """
 
 from __future__ import annotations
@@ -60,19 +65,21 @@ def write_team(n: int, seconds: float, d: Path) -> tuple[Path, Path]:
     return scen, mission
 
 
-def bench_raw(scen: Path, seconds: float) -> float:
+def bench_raw(scen: Path, seconds: float) -> tuple[float, float]:
+    """(real-time factor, simulated s per CPU s) of the core stepping alone."""
     from uav_sim_bridge.scenario import load_scenario
     from uav_sim_bridge.sim_core import TeamSimulator
 
     sim = TeamSimulator(load_scenario(scen))
     steps = int(seconds * sim.physics_rate)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         sim.step()
-    return sim.t / (time.perf_counter() - t0)
+    return sim.t / (time.perf_counter() - t0), sim.t / (time.process_time() - c0)
 
 
 _RTF = re.compile(r"simulated in ([0-9.]+) s of wall time \(real-time factor ([0-9.]+)\)")
+_CPU = re.compile(r"\(([0-9.]+) simulated s per CPU s\)")
 
 
 def _sim_rtf(log: str) -> float:
@@ -82,7 +89,12 @@ def _sim_rtf(log: str) -> float:
     return float(m.group(2))
 
 
-def bench_bridge(scen: Path, env: dict) -> float:
+def _sim_cpu(log: str) -> float:
+    m = _CPU.search(log)
+    return float(m.group(1)) if m else math.nan
+
+
+def bench_bridge(scen: Path, env: dict) -> tuple[float, float]:
     out = subprocess.run(
         [
             "ros2",
@@ -100,7 +112,7 @@ def bench_bridge(scen: Path, env: dict) -> float:
         env=env,
         timeout=900,
     )
-    return _sim_rtf(out.stdout + out.stderr)
+    return _sim_rtf(out.stdout + out.stderr), _sim_cpu(out.stdout + out.stderr)
 
 
 def bench_spine(scen: Path, mission: Path, env: dict, logs: Path) -> float:
@@ -116,7 +128,8 @@ def bench_spine(scen: Path, mission: Path, env: dict, logs: Path) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 25], help="team sizes N")
+    ap.add_argument("--bridge-sizes", type=int, nargs="*", default=[1, 10, 50], help="team sizes N of raw and bridge")
+    ap.add_argument("--spine-sizes", type=int, nargs="*", default=[5, 10, 25], help="team sizes N of the spine")
     ap.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per measurement")
     ap.add_argument("--no-spine", action="store_true", help="skip the full-stack measurement")
     ap.add_argument("--json", type=Path, help="also write the table as JSON")
@@ -125,30 +138,46 @@ def main(argv: list[str] | None = None) -> int:
     env.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     rows = []
+    start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
         d = Path(tmp)
-        for n in opts.sizes:
+        spine_sizes = [] if opts.no_spine else opts.spine_sizes
+        for n in sorted(set(opts.bridge_sizes) | set(spine_sizes)):
             scen, mission = write_team(n, opts.seconds, d)
-            raw = bench_raw(scen, opts.seconds)
-            bridge = bench_bridge(scen, env)
-            spine = math.nan if opts.no_spine else bench_spine(scen, mission, env, d / f"logs{n}")
+            raw = bridge = spine = raw_cpu = bridge_cpu = math.nan
+            if n in opts.bridge_sizes:
+                raw, raw_cpu = bench_raw(scen, opts.seconds)
+                bridge, bridge_cpu = bench_bridge(scen, env)
+            if n in spine_sizes:
+                spine = bench_spine(scen, mission, env, d / f"logs{n}")
             rows.append(
                 {
                     "n": n,
                     "raw_rtf": raw,
                     "bridge_rtf": bridge,
                     "bridge_over_raw": bridge / raw,
+                    "raw_sim_s_per_cpu_s": raw_cpu,
+                    "bridge_sim_s_per_cpu_s": bridge_cpu,
+                    "bridge_over_raw_cpu": bridge_cpu / raw_cpu,
                     "spine_lockstep_rtf": spine,
                 }
             )
-            print(f"  measured N={n}", file=sys.stderr, flush=True)
+            print(f"  measured N={n} ({time.monotonic() - start:.0f} s)", file=sys.stderr, flush=True)
     print(f"\nsimulator benchmark: {opts.seconds:g} s simulated per figure, {os.cpu_count()} cores\n")
-    print("|  N | raw RTF | bridge RTF | bridge/raw | spine lockstep RTF |")
-    print("|---:|--------:|-----------:|-----------:|-------------------:|")
+    print("|  N | raw RTF | bridge RTF | bridge/raw | spine lockstep RTF | raw sim/CPU | bridge sim/CPU | CPU ratio |")
+    print("|---:|--------:|-----------:|-----------:|-------------------:|------------:|---------------:|----------:|")
+
+    def cell(x: float, width: int, digits: int) -> str:
+        return f"{'-':>{width}}" if math.isnan(x) else f"{x:{width}.{digits}f}"
+
     for r in rows:
         print(
-            f"| {r['n']:2d} | {r['raw_rtf']:7.1f} | {r['bridge_rtf']:10.1f} | {r['bridge_over_raw']:10.2f} | {r['spine_lockstep_rtf']:18.2f} |"
+            f"| {r['n']:2d} | {cell(r['raw_rtf'], 7, 1)} | {cell(r['bridge_rtf'], 10, 1)} "
+            f"| {cell(r['bridge_over_raw'], 10, 2)} | {cell(r['spine_lockstep_rtf'], 18, 2)} "
+            f"| {cell(r['raw_sim_s_per_cpu_s'], 11, 1)} | {cell(r['bridge_sim_s_per_cpu_s'], 14, 1)} "
+            f"| {cell(r['bridge_over_raw_cpu'], 9, 2)} |"
         )
+    print(f"\nwall time of the benchmark: {time.monotonic() - start:.0f} s")
     targets = [
         ("bridge/raw >= 0.5 at N = 10", 10, "bridge_over_raw", 0.5),
         ("spine lockstep RTF >= 10 at N = 10", 10, "spine_lockstep_rtf", 10.0),

@@ -21,5 +21,5 @@
     gps_noise_horizontal: 1.0  # GPS noise, 1-sigma, per horizontal axis (white) [m], range [0.0, 1000.0]
     gps_noise_vertical: 2.0  # GPS noise, 1-sigma, vertical (white) [m], range [0.0, 1000.0]
     duration: -1.0  # Stop after this much simulated time; -1 = the scenario's, 0 = never [s], range [-1.0, 10000000.0]
-    record_dir: ""  # If set, write the ground-truth time series there (trajectories.csv)
+    record_dir: ""  # If set, write the ground-truth time series there (trajectories.csv, and ground_truth.npz at full precision)
     mavlink_signing_key_file: ""  # MAVLink 2 signing key of the vehicles' MAVLink endpoints ('' = no signing)

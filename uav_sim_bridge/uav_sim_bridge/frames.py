@@ -21,6 +21,7 @@ array-likes whose last axis has length 3 where a vector is expected.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -131,16 +132,19 @@ def euler_enu_flu_to_ned_frd(roll: float, pitch: float, yaw: float) -> np.ndarra
 
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Quaternion ``[x, y, z, w]`` (ROS order) of intrinsic ZYX Euler angles."""
+    return np.array(quaternion_tuple_from_euler(roll, pitch, yaw))
+
+
+def quaternion_tuple_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """:func:`quaternion_from_euler` as a tuple of floats (scalar inputs; for message-building hot paths)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
     cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return np.array(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
     )
 
 
@@ -179,11 +183,38 @@ def quaternion_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 # Geodesy (pymap3d, WGS-84)
 # --------------------------------------------------------------------------
+_WGS84_A = 6378137.0  # m, semi-major axis (pymap3d's "wgs84")
+_WGS84_B = 6356752.31424518  # m, semi-minor axis
+
+
+def _geodetic_to_ecef(lat: float, lon: float, alt: float) -> tuple[float, float, float]:
+    """pymap3d.geodetic2ecef (WGS-84, degrees) in scalar math, same formula and operation order."""
+    lat, lon = math.radians(lat), math.radians(lon)
+    cl, sl = math.cos(lat), math.sin(lat)
+    n = _WGS84_A**2 / math.hypot(_WGS84_A * cl, _WGS84_B * sl)
+    return (n + alt) * cl * math.cos(lon), (n + alt) * cl * math.sin(lon), (n * (_WGS84_B / _WGS84_A) ** 2 + alt) * sl
+
+
+@functools.lru_cache(maxsize=64)
+def _enu_frame(lat0: float, lon0: float, h0: float) -> tuple[float, ...]:
+    """ECEF of the origin and the sines / cosines of its latitude and longitude."""
+    la, lo = math.radians(lat0), math.radians(lon0)
+    return (*_geodetic_to_ecef(lat0, lon0, h0), math.sin(la), math.cos(la), math.sin(lo), math.cos(lo))
+
+
 def geodetic_to_enu(lat: float, lon: float, alt: float, origin: Origin) -> np.ndarray:
-    """Geodetic ``(deg, deg, m)`` -> ENU ``[x, y, z]`` metres about ``origin``."""
-    lat0, lon0, h0 = origin
-    e, n, u = pymap3d.geodetic2enu(lat, lon, alt, lat0, lon0, h0)
-    return np.array([float(e), float(n), float(u)])
+    """Geodetic ``(deg, deg, m)`` -> ENU ``[x, y, z]`` metres about ``origin`` (scalars).
+
+    pymap3d.geodetic2enu's algorithm (ECEF difference rotated into the origin's
+    ENU axes) in plain float math with the origin's terms cached: it runs on
+    every state read, where pymap3d costs ~7x more per call; agrees with pymap3d
+    to a few nanometres (tests/unit/uav_sim_bridge/test_mavlink_frames.py).
+    """
+    x0, y0, z0, slat, clat, slon, clon = _enu_frame(float(origin[0]), float(origin[1]), float(origin[2]))
+    x, y, z = _geodetic_to_ecef(float(lat), float(lon), float(alt))
+    u, v, w = x - x0, y - y0, z - z0
+    t = clon * u + slon * v
+    return np.array([-slon * u + clon * v, -slat * t + clat * w, clat * t + slat * w])
 
 
 def enu_to_geodetic(x: float, y: float, z: float, origin: Origin) -> tuple[float, float, float]:

@@ -318,6 +318,7 @@ SETPOINT_MODES = {
 STREAM_MODES = frozenset({HOLD, HEADING_ALT_SPEED, POSITION, VELOCITY})
 NO_SETPOINT = 255  # AutopilotStatus.setpoint_mode before any setpoint
 MAX_SPEED = 150.0  # m/s: anything faster is a unit error, not an order
+AIRSPEED_STALE = 3.0  # s: a VFR_HUD airspeed older than this is unknown (NaN) in the status
 
 _NAN3 = (math.nan, math.nan, math.nan)
 
@@ -840,6 +841,7 @@ class Telemetry:
     sys_status_time: float = -math.inf
     throttle_percent: int = -1
     airspeed: float = math.nan
+    vfr_time: float = -math.inf
     landed_state: int = 0
     landed_time: float = -math.inf
     ekf_flags: int = 0
@@ -922,6 +924,7 @@ class LinkStatus:
     heartbeat_loss: bool
     ready: bool
     ready_reason: str
+    airspeed: float = math.nan  # m/s, VFR_HUD.airspeed (NaN if none for AIRSPEED_STALE s, or not plausible)
 
 
 # ==========================================================================
@@ -1268,6 +1271,7 @@ class MavlinkLink:
 
     def _on_vfr_hud(self, m: Any) -> None:
         self.telemetry.throttle_percent, self.telemetry.airspeed = m.throttle, m.airspeed
+        self.telemetry.vfr_time = self._now
 
     def _on_extended_sys_state(self, m: Any) -> None:
         self.telemetry.landed_state, self.telemetry.landed_time = m.landed_state, self._now
@@ -1370,6 +1374,9 @@ class MavlinkLink:
         ready, why = self.readiness()
         battery = t.battery_remaining / 100.0 if 0 <= t.battery_remaining <= 100 else math.nan
         throttle = t.throttle_percent / 100.0 if 0 <= t.throttle_percent <= 100 else math.nan
+        fresh = self._now - t.vfr_time <= AIRSPEED_STALE
+        plausible = fresh and math.isfinite(t.airspeed) and 0.0 <= t.airspeed <= MAX_SPEED
+        airspeed = float(t.airspeed) if plausible else math.nan
         return LinkStatus(
             vehicle_id=self.vehicle_id,
             flavour=self.flavour,
@@ -1385,6 +1392,7 @@ class MavlinkLink:
             heartbeat_loss=self._lost,
             ready=ready,
             ready_reason=why,
+            airspeed=airspeed,
         )
 
     # ------------------------------------------------------------------ sending

@@ -7,6 +7,17 @@ integer step count divided by the physics rate, so it never drifts.
 `Periodic` schedules the multirate outputs (odometry, status, ground truth,
 GPS, /clock, lockstep ticks) on physics steps. Each vehicle also carries a GPS
 receiver (`models.gps`) whose faults (loss, bias, noise) are injected here.
+
+Determinism: a run is a pure function of the scenario (its seed included), the
+parameters and the sequence of calls (setpoints, commands, faults, wind) made
+at each step. Nothing reads a wall clock; every random stream is seeded from the
+scenario seed and the vehicle id (crc32, not the per-process hash()) - the GPS
+noise, and JSBSim's own generator (``simulation/randomseed``: turbulence, noisy
+sensors of an aircraft file); the
+vehicles are stepped in the order they were added (dicts keep insertion order).
+The scenario's scheduled events start at the exact step of their time
+(`start_due_events`). Two simulators built and driven alike give bit-identical
+states (tests/unit/uav_sim_bridge/test_lockstep_determinism.py).
 """
 
 from __future__ import annotations
@@ -127,6 +138,7 @@ class TeamSimulator:
         self.faults: list[InjectedFault] = []
         self.models: dict[str, str] = {}
         self._guidance = Periodic(min(self.autopilot_rate, self.physics_rate), self.physics_rate)
+        self._events = sorted(scenario.events, key=lambda e: e.t)  # scheduled faults not started yet (stable sort)
         for v in scenario.vehicles:
             self.add_vehicle(v)
         self._targets0 = {t.id: (np.array(t.position), np.array(t.velocity)) for t in scenario.targets}
@@ -145,11 +157,18 @@ class TeamSimulator:
         if bad:
             raise ValueError(f"vehicle {v.id!r}: non-finite {', '.join(bad)}")
         vehicle = self._make(v)
+        fdm = getattr(getattr(vehicle, "aircraft", None), "fdm", None)
+        if fdm is not None:  # JSBSim's random generator (turbulence, sensor noise): from the seed, not its default
+            fdm["simulation/randomseed"] = self.vehicle_seed(v.id) % 2**31
         self.autopilots[v.id] = ModeAutopilot(vehicle, home=v.position[:2], loiter_radius=self.loiter_radius)
         self.vehicles[v.id] = vehicle
         self.models[v.id] = v.model
         # One noise stream per vehicle, from the scenario seed and the id: the same run gives the same fixes.
         self.gps[v.id] = GpsReceiver(self.gps_params, seed=(self.scenario.seed, zlib.crc32(v.id.encode())))
+
+    def vehicle_seed(self, vehicle_id: str) -> int:
+        """The seed of a vehicle's random streams: scenario seed and id (crc32: stable across processes, unlike hash())."""
+        return zlib.crc32(f"{self.scenario.seed}:{vehicle_id}".encode())
 
     def _make(self, v: VehicleSpec) -> SimVehicle:
         o = self.scenario.origin
@@ -215,6 +234,25 @@ class TeamSimulator:
         self.faults.append(f)
         self._apply_faults(vehicle_id)
         return f
+
+    def start_due_events(self) -> list[InjectedFault]:
+        """Start the scenario's scheduled faults whose time has come (call after each `step`).
+
+        An event at time t starts on the first step with sim time >= t (within 1e-9 s) and acts
+        from the next physics step, like `inject_fault`. Events for vehicles that are not (or no
+        longer) in the simulation are dropped.
+        """
+        started = []
+        while self._events and self._events[0].t <= self.t + 1e-9:
+            e = self._events.pop(0)
+            if e.vehicle in self.vehicles:
+                started.append(self.inject_fault(e.vehicle, e.fault, e.magnitude, e.duration))
+        return started
+
+    @property
+    def pending_events(self) -> int:
+        """Scheduled faults still to start."""
+        return len(self._events)
 
     def active_faults(self, vehicle_id: str) -> list[InjectedFault]:
         return [f for f in self.faults if f.vehicle_id == vehicle_id and f.onset <= self.t < f.end]

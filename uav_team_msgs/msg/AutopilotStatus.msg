@@ -16,3 +16,4 @@ float64 battery_fraction          # [0, 1], NaN if unknown
 float64 fuel_fraction             # [0, 1], NaN if not applicable
 float64 throttle                  # [0, 1], current throttle command
 uint8[] active_faults             # FaultReport.FAULT_* codes currently active (injected or reported)
+float64 airspeed                  # m/s, true airspeed measured by the autopilot (pitot/model), NaN if unknown

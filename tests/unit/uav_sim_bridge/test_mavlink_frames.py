@@ -82,3 +82,14 @@ def test_global_int_encoding_round_trip_is_good_to_a_centimetre():
 def test_point_along_heading():
     assert frames.point_along_heading(10.0, 20.0, math.pi / 2, 100.0) == pytest.approx((10.0, 120.0))
     assert frames.point_along_heading(0.0, 0.0, 0.0, 5.0) == pytest.approx((5.0, 0.0))
+
+
+@pytest.mark.parametrize("origin", [ORIGIN, (-33.9, 151.2, 10.0), (78.2, 15.6, -20.0), (0.0, -179.9, 0.0)])
+def test_fast_geodetic_to_enu_agrees_with_pymap3d_far_out_and_at_any_origin(origin):
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        lat = origin[0] + rng.uniform(-0.4, 0.4)
+        lon = origin[1] + rng.uniform(-0.4, 0.4)
+        alt = origin[2] + rng.uniform(-200.0, 5000.0)
+        expected = pymap3d.geodetic2enu(lat, lon, alt, *origin)
+        assert frames.geodetic_to_enu(lat, lon, alt, origin) == pytest.approx(expected, abs=1e-6)

@@ -145,6 +145,7 @@ class JSBSimAircraft:
         if quiet:
             jsbsim.FGJSBBase().debug_lvl = 0
         self._fdm = jsbsim.FGFDMExec(str(root), None)
+        self._state: AircraftState | None = None  # cached state() of the current JSBSim time
         if quiet:
             self._fdm.set_debug_level(0)
         self._fdm.set_aircraft_path("aircraft")
@@ -334,6 +335,7 @@ class JSBSimAircraft:
         f["fcs/throttle-cmd-norm"] = cmd.throttle
 
     def _write_wind_ned(self, wind_ned: np.ndarray) -> None:
+        self._state = None  # the air data change
         jsbsim_io.write_wind(self._fdm, frames.ned_to_enu(wind_ned))
 
     def apply(self, cmd: SurfaceCommand) -> None:
@@ -361,8 +363,22 @@ class JSBSimAircraft:
         return jsbsim_io.read_wind(self._fdm)
 
     def state(self) -> AircraftState:
-        """Current state in REP 103/105 frames (see :class:`AircraftState`)."""
-        return jsbsim_io.read_state(self._fdm, self._origin)
+        """Current state in REP 103/105 frames (see :class:`AircraftState`).
+
+        Read once per JSBSim time: the autopilot, the setpoint modes and the
+        simulator's outputs of one step share it (an AircraftState is immutable).
+        `reinitialize` and `set_wind` drop it; code that writes the state through
+        `fdm` without stepping must call `invalidate_state`.
+        """
+        t = self._fdm.get_sim_time()
+        s = self._state
+        if s is None or s.t != t:
+            s = self._state = jsbsim_io.read_state(self._fdm, self._origin)
+        return s
+
+    def invalidate_state(self) -> None:
+        """Forget the cached state (see `state`)."""
+        self._state = None
 
 
 class FixedWingVehicle:

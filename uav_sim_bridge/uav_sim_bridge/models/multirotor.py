@@ -931,6 +931,7 @@ class JSBSimMultirotor:
         if quiet:
             jsbsim.FGJSBBase().debug_lvl = 0
         self._fdm = jsbsim.FGFDMExec(str(root), None)
+        self._state: AircraftState | None = None  # cached state() of the current JSBSim time
         if quiet:
             self._fdm.set_debug_level(0)
         self._fdm.set_aircraft_path("aircraft")
@@ -1073,6 +1074,7 @@ class JSBSimMultirotor:
             self._hover_throttle = throttle
             set_ic()
         f.set_sim_time(t0)
+        self._state = None
 
     # ------------------------------------------------------------------
     def set_motors(self, throttles: Sequence[float] | np.ndarray) -> None:
@@ -1110,6 +1112,7 @@ class JSBSimMultirotor:
         return any(f[f"gear/unit[{i}]/WOW"] > 0.5 for i in range(self._n_gear))
 
     def _write_wind_ned(self, wind_ned: np.ndarray) -> None:
+        self._state = None  # the air data change
         jsbsim_io.write_wind(self._fdm, frames.ned_to_enu(wind_ned))
 
     def set_wind(self, wind_enu: Sequence[float]) -> None:
@@ -1128,8 +1131,22 @@ class JSBSimMultirotor:
         return rpy, rates
 
     def state(self) -> AircraftState:
-        """Current state in REP 103/105 frames (see :class:`AircraftState`)."""
-        return jsbsim_io.read_state(self._fdm, self._origin)
+        """Current state in REP 103/105 frames (see :class:`AircraftState`).
+
+        Read once per JSBSim time: the autopilot, the setpoint modes and the
+        simulator's outputs of one step share it (an AircraftState is immutable).
+        `reinitialize` and `set_wind` drop it; code that writes the state through
+        `fdm` without stepping must call `invalidate_state`.
+        """
+        t = self._fdm.get_sim_time()
+        s = self._state
+        if s is None or s.t != t:
+            s = self._state = jsbsim_io.read_state(self._fdm, self._origin)
+        return s
+
+    def invalidate_state(self) -> None:
+        """Forget the cached state (see `state`)."""
+        self._state = None
 
 
 # ---------------------------------------------------------------------------

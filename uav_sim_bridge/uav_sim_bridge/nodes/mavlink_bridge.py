@@ -374,6 +374,7 @@ class MavlinkBridge(Node):
         m.fuel_fraction = math.nan
         m.throttle = float(s.throttle)
         m.active_faults = [FaultReport.FAULT_HEARTBEAT_LOSS] if s.heartbeat_loss else []
+        m.airspeed = float(s.airspeed)  # VFR_HUD.airspeed
         return m
 
     def _publish_status(self) -> None:

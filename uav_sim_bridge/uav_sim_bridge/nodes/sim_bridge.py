@@ -14,6 +14,10 @@ Subscribes  /<id>/autopilot/setpoint (AutopilotSetpoint: every mode, for every
 Time: real time at `real_time_factor`, or lockstep: at every control tick
 (`lockstep_rate`) the simulator waits until every vehicle's setpoint stamped
 with that tick has arrived, so a run goes as fast as the stack can answer.
+In lockstep a setpoint is never applied when it happens to arrive: it is taken
+in, and every setpoint taken in is applied at the end of the next tick's wait,
+in arrival order per vehicle - so the step at which it acts does not depend on
+process timing (what this guarantees: uav_sim_bridge/README.md, "Time").
 The scenario is validated before anything is published; a bad file ends the
 process with status 2 and a message naming the file and the key.
 """
@@ -31,13 +35,14 @@ import rclpy
 from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from uav_sim_bridge import names
-from uav_sim_bridge.frames import quaternion_from_euler
+from uav_sim_bridge.frames import quaternion_tuple_from_euler
 from uav_sim_bridge.mavlink_endpoint import MavlinkVehicleEndpoint
 from uav_sim_bridge.mavlink_signing import SigningConfig, load_key_file
 from uav_sim_bridge.models.gps import GpsFix, GpsParams
@@ -45,6 +50,7 @@ from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, MODE_NAMES, Setp
 from uav_sim_bridge.models.types import AircraftState
 from uav_sim_bridge.scenario import HOVERING_MODELS, ConfigError, VehicleSpec, check_vehicle_id, load_scenario
 from uav_sim_bridge.sim_core import FAULTS, Periodic, TeamSimulator, mavlink_command
+from uav_sim_bridge.truth_log import TruthLog
 from uav_team_common.names import SIM_GPS  # not re-exported by uav_sim_bridge.names (yet)
 from uav_team_common.params import Param, declare
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
@@ -101,7 +107,11 @@ PARAMS = (
     Param("gps_noise_horizontal", 1.0, "GPS noise, 1-sigma, per horizontal axis (white)", "m", 0.0, 1000.0),
     Param("gps_noise_vertical", 2.0, "GPS noise, 1-sigma, vertical (white)", "m", 0.0, 1000.0),
     Param("duration", -1.0, "Stop after this much simulated time; -1 = the scenario's, 0 = never", "s", -1.0, 1e7),
-    Param("record_dir", "", "If set, write the ground-truth time series there (trajectories.csv)"),
+    Param(
+        "record_dir",
+        "",
+        "If set, write the ground-truth time series there (trajectories.csv, and ground_truth.npz at full precision)",
+    ),
     Param("mavlink_signing_key_file", "", "MAVLink 2 signing key of the vehicles' MAVLink endpoints ('' = no signing)"),
 )
 
@@ -118,10 +128,18 @@ def _stamp(t: float) -> Time:
     return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
 
 
-def _rotate_inverse(q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+#: The simulator's publishers and setpoint subscriptions go without rclpy's default QoS/type-
+#: incompatibility event handlers: each adds two waitables that every spin of the executor rebuilds
+#: into its wait set (4 endpoints per vehicle: 8 N waitables, most of the executor's cost per spin). A
+#: mismatch is still reported, by the peer node's own handlers (rclpy's default on its endpoint).
+_NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+_NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+
+
+def _rotate_inverse(q: tuple, v: tuple) -> tuple[float, float, float]:
     """Rotate v by the inverse of unit quaternion q = (x, y, z, w) (map -> body); plain floats, it is hot."""
-    x, y, z, w = -float(q[0]), -float(q[1]), -float(q[2]), float(q[3])
-    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    x, y, z, w = -q[0], -q[1], -q[2], q[3]
+    vx, vy, vz = v
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
     return (
         vx + w * tx + (y * tz - z * ty),
@@ -160,14 +178,23 @@ class SimBridge(Node):
         self.lockstep_members: set[str] = set(self.ids)  # spawned vehicles join at their first setpoint
         self.lockstep_misses = 0
         self.records: list[tuple] = []
+        self.truth_log = TruthLog()
+        self.inbox: list[tuple[str, AutopilotSetpoint]] = []  # lockstep: setpoints taken in, applied at the next tick
         self.pub_odom: dict = {}
-        self._odom_msgs: dict[str, Odometry] = {}
+        self._odom_msgs: dict[str, Odometry] = {}  # one message object per vehicle and topic, refilled (hot path)
+        self._gps_msgs: dict[str, NavSatFix] = {}
+        self._status_msgs: dict[str, AutopilotStatus] = {}
+        self._tracks: dict[tuple[int, str], Track] = {}  # (object class, id)
+        self._truth_msg = TrackArray()
+        self._truth_msg.header.frame_id = "map"
         self.pub_gps: dict = {}
         self.pub_status: dict = {}
         self.sub_setpoint: dict = {}
 
-        self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS)
-        self.pub_truth = self.create_publisher(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS, event_callbacks=_NO_EVENTS)
+        self.pub_truth = self.create_publisher(
+            TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS, event_callbacks=_NO_EVENTS
+        )
         for v in self.ids:
             self._wire(v)
         self.create_service(SpawnVehicle, names.SPAWN_VEHICLE_SRV, self._on_spawn)
@@ -190,7 +217,6 @@ class SimBridge(Node):
                 self.lockstep_members.discard(v.id)  # flown by its MAVLink client, not by ROS setpoints
                 self.get_logger().info(f"{v.id}: MAVLink endpoint on udp 127.0.0.1:{v.mavlink_port}, system id {i + 1}")
         self.pub_faults = self.create_publisher(FaultReport, names.SIM_FAULTS, names.EVENT_QOS)
-        self.pending_events = list(self.scenario.events)
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
         self.get_logger().info(
             f"scenario '{self.scenario.name}' ({self.scenario.file}): {len(self.ids)} vehicles {self.ids}, "
@@ -202,20 +228,29 @@ class SimBridge(Node):
         self.last_setpoint[v] = -math.inf
         self.answered[v] = -math.inf
         self.rejected[v] = 0
-        self.pub_odom[v] = self.create_publisher(Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS)
-        self.pub_gps[v] = self.create_publisher(NavSatFix, names.vehicle_topic(v, SIM_GPS), names.SENSOR_QOS)
-        self.pub_status[v] = self.create_publisher(
-            AutopilotStatus, names.vehicle_topic(v, names.AUTOPILOT_STATUS), names.COMMAND_QOS
+        pub = self.create_publisher
+        self.pub_odom[v] = pub(
+            Odometry, names.vehicle_topic(v, names.SIM_ODOM), names.ODOM_QOS, event_callbacks=_NO_EVENTS
+        )
+        self.pub_gps[v] = pub(NavSatFix, names.vehicle_topic(v, SIM_GPS), names.SENSOR_QOS, event_callbacks=_NO_EVENTS)
+        self.pub_status[v] = pub(
+            AutopilotStatus,
+            names.vehicle_topic(v, names.AUTOPILOT_STATUS),
+            names.COMMAND_QOS,
+            event_callbacks=_NO_EVENTS,
         )
         self.sub_setpoint[v] = self.create_subscription(
             AutopilotSetpoint,
             names.vehicle_topic(v, names.AUTOPILOT_SETPOINT),
             lambda m, v=v: self._on_setpoint(v, m),
             names.COMMAND_QOS,
+            event_callbacks=_NO_SUB_EVENTS,
         )
 
     def _unwire(self, v: str) -> None:
-        self._odom_msgs.pop(v, None)
+        for d in (self._odom_msgs, self._gps_msgs, self._status_msgs):
+            d.pop(v, None)
+        self._tracks.pop((CLASS_VEHICLE, v), None)
         self.destroy_publisher(self.pub_odom.pop(v))
         self.destroy_publisher(self.pub_gps.pop(v))
         self.destroy_publisher(self.pub_status.pop(v))
@@ -328,10 +363,13 @@ class SimBridge(Node):
         return any(f.fault == "heartbeat_loss" for f in self.sim.active_faults(vid))
 
     def _run_events(self) -> None:
-        while self.pending_events and self.pending_events[0].t <= self.sim.t + 1e-9:
-            e = self.pending_events.pop(0)
-            if e.vehicle in self.sim.vehicles:
-                self._start_fault(e.vehicle, e.fault, e.magnitude, e.duration)
+        for f in self.sim.start_due_events():
+            self._report_fault(f, active=True)
+            until = "permanent" if math.isinf(f.end) else f"until t={f.end:.2f} s"
+            self.get_logger().warn(
+                f"fault injected (scheduled): {f.fault} on {f.vehicle_id} from t={f.onset:.4f} s "
+                f"({until}, magnitude {f.magnitude:g})"
+            )
 
     # -- inputs -------------------------------------------------------------------
     def _on_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
@@ -340,6 +378,19 @@ class SimBridge(Node):
         t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         self.answered[vid] = max(self.answered[vid], t)
         self.lockstep_members.add(vid)
+        if self.p["lockstep"]:
+            self.inbox.append((vid, m))  # applied at the end of the next tick's wait (_apply_inbox)
+            return
+        self._apply_setpoint(vid, m)
+
+    def _apply_inbox(self) -> None:
+        """Lockstep: apply every setpoint taken in since the last tick, now (at the tick's physics step)."""
+        inbox, self.inbox = self.inbox, []
+        for vid, m in inbox:
+            if vid in self.sim.vehicles:
+                self._apply_setpoint(vid, m)
+
+    def _apply_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
         if self._heartbeat_lost(vid):
             return  # the link to this autopilot is down: nothing arrives
         if vid in self.mavlink:
@@ -376,14 +427,15 @@ class SimBridge(Node):
             m.child_frame_id = f"{vid}/base_link"
         m.header.stamp = stamp
         pp = m.pose.pose
-        pp.position.x, pp.position.y, pp.position.z = (float(x) for x in s.position)
-        q = quaternion_from_euler(*(float(a) for a in s.rpy))
-        pp.orientation.x, pp.orientation.y, pp.orientation.z, pp.orientation.w = (float(x) for x in q)
+        p, o = pp.position, pp.orientation
+        p.x, p.y, p.z = s.position.tolist()
+        q = quaternion_tuple_from_euler(*s.rpy.tolist())
+        o.x, o.y, o.z, o.w = q
         # REP 105 / nav_msgs: twist in the child frame (base_link, FLU).
-        v_body = _rotate_inverse(q, s.velocity)
         tw = m.twist.twist
-        tw.linear.x, tw.linear.y, tw.linear.z = (float(x) for x in v_body)
-        tw.angular.x, tw.angular.y, tw.angular.z = (float(x) for x in s.body_rates)
+        lin, ang = tw.linear, tw.angular
+        lin.x, lin.y, lin.z = _rotate_inverse(q, s.velocity.tolist())
+        ang.x, ang.y, ang.z = s.body_rates.tolist()
         return m
 
     def _publish(self, force_clock: bool = False) -> bool:
@@ -401,16 +453,21 @@ class SimBridge(Node):
         if due["odom"]:
             for vid, s in states.items():
                 self.pub_odom[vid].publish(self._odom(vid, s, stamp))
+        record = bool(self.p["record_dir"])
         if due["gps"]:
             for vid, s in states.items():
-                self.pub_gps[vid].publish(self._gps(vid, self.sim.gps_fix(vid, s), stamp))
+                fix = self.sim.gps_fix(vid, s)
+                self.pub_gps[vid].publish(self._gps(vid, fix, stamp))
+                if record:
+                    self.truth_log.add_fix(t, vid, fix)
         if due["status"]:
             for vid in self.ids:
                 if not self._heartbeat_lost(vid):
                     self.pub_status[vid].publish(self._status(vid, t, stamp))
         if due["truth"]:
             self.pub_truth.publish(self._truth(states, stamp))
-            if self.p["record_dir"]:
+            if record:
+                self.truth_log.add_states(t, states)
                 for vid, s in states.items():
                     self.records.append(
                         (
@@ -424,10 +481,12 @@ class SimBridge(Node):
         return True
 
     def _gps(self, vid: str, fix: GpsFix, stamp) -> NavSatFix:
-        m = NavSatFix()
+        m = self._gps_msgs.get(vid)  # refilled: every field is set below
+        if m is None:
+            m = self._gps_msgs[vid] = NavSatFix()
+            m.header.frame_id = f"{vid}/base_link"
+            m.status.service = NavSatStatus.SERVICE_GPS
         m.header.stamp = stamp
-        m.header.frame_id = f"{vid}/base_link"
-        m.status.service = NavSatStatus.SERVICE_GPS
         m.status.status = NavSatStatus.STATUS_FIX if fix.fix else NavSatStatus.STATUS_NO_FIX
         m.latitude, m.longitude, m.altitude = float(fix.lat), float(fix.lon), float(fix.alt)
         if fix.fix:  # ENU about the fix (sensor_msgs/NavSatFix)
@@ -435,13 +494,18 @@ class SimBridge(Node):
             m.position_covariance = [h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v]
             m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
         else:
+            m.position_covariance = [0.0] * 9
             m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
         return m
 
     def _status(self, vid: str, t: float, stamp) -> AutopilotStatus:
         age = t - self.last_setpoint[vid]
         ap = self.sim.autopilots[vid]
-        m = AutopilotStatus(vehicle_id=vid, autopilot_type=AutopilotStatus.AUTOPILOT_SIMULATED)
+        m = self._status_msgs.get(vid)  # refilled: every field is set below
+        if m is None:
+            m = self._status_msgs[vid] = AutopilotStatus(
+                vehicle_id=vid, autopilot_type=AutopilotStatus.AUTOPILOT_SIMULATED
+            )
         m.header.stamp = stamp
         m.vehicle_model = self.sim.models[vid]
         # The mode being flown (a stale setpoint keeps being flown: see last_setpoint_age).
@@ -453,24 +517,26 @@ class SimBridge(Node):
         m.fuel_fraction = float("nan")
         m.throttle = float(ap.throttle)
         m.active_faults = [FAULT_CODES[f.fault] for f in self.sim.active_faults(vid)]
+        m.airspeed = float(ap.state().airspeed)  # the model's true airspeed (JSBSim vt-fps; kinematic |v - wind|)
         return m
 
+    def _track(self, tid: str, object_class: int, stamp, position: np.ndarray, velocity: np.ndarray) -> Track:
+        tr = self._tracks.get((object_class, tid))  # one Track per object, refilled
+        if tr is None:
+            tr = self._tracks[(object_class, tid)] = Track(track_id=tid, object_class=object_class, sources=["sim"])
+            tr.header.frame_id = "map"
+        tr.header.stamp = stamp
+        p, v = tr.position, tr.velocity
+        p.x, p.y, p.z = position.tolist()
+        v.x, v.y, v.z = velocity.tolist()
+        return tr
+
     def _truth(self, states: dict[str, AircraftState], stamp) -> TrackArray:
-        out = TrackArray()
+        out = self._truth_msg
         out.header.stamp = stamp
-        out.header.frame_id = "map"
-        for vid, s in states.items():
-            tr = Track(track_id=vid, object_class=CLASS_VEHICLE, sources=["sim"])
-            tr.header = out.header
-            tr.position.x, tr.position.y, tr.position.z = (float(x) for x in s.position)
-            tr.velocity.x, tr.velocity.y, tr.velocity.z = (float(x) for x in s.velocity)
-            out.tracks.append(tr)
-        for tg in self.sim.targets():
-            tr = Track(track_id=tg.id, object_class=CLASS_TARGET, sources=["sim"])
-            tr.header = out.header
-            tr.position.x, tr.position.y, tr.position.z = (float(x) for x in tg.position)
-            tr.velocity.x, tr.velocity.y, tr.velocity.z = (float(x) for x in tg.velocity)
-            out.tracks.append(tr)
+        tracks = [self._track(vid, CLASS_VEHICLE, stamp, s.position, s.velocity) for vid, s in states.items()]
+        tracks += [self._track(tg.id, CLASS_TARGET, stamp, tg.position, tg.velocity) for tg in self.sim.targets()]
+        out.tracks = tracks
         return out
 
     def write_record(self) -> None:
@@ -483,7 +549,8 @@ class SimBridge(Node):
             w = csv.writer(fh)
             w.writerow(["t", "vehicle_id", "x", "y", "z", "yaw", "airspeed"])
             w.writerows(self.records)
-        self.get_logger().info(f"wrote {len(self.records)} samples to {f}")
+        npz = self.truth_log.save(Path(d) / "ground_truth.npz")
+        self.get_logger().info(f"wrote {len(self.records)} samples to {f} (full precision: {npz})")
 
     # -- the loop -----------------------------------------------------------------
     def _all_answered(self, t: float) -> list[str]:
@@ -509,7 +576,9 @@ class SimBridge(Node):
                     self.pub_odom[vid].publish(self._odom(vid, s, stamp))
                 self.pub_truth.publish(self._truth(states, stamp))
                 self.get_logger().info(f"waiting for {what}", throttle_duration_sec=10.0)
-            ex.spin_once(timeout_sec=0.002)
+            # Blocks until a callback is ready (an answer returns at once): a short timeout here only burns
+            # the CPU the controllers need (500 empty wake-ups per second at 2 ms).
+            ex.spin_once(timeout_sec=0.05)
         return False
 
     def run(self, ex: SingleThreadedExecutor) -> None:
@@ -532,19 +601,22 @@ class SimBridge(Node):
                 ]
                 self.get_logger().warn(f"starting without controllers for {missing} after {p['start_timeout']:g} s")
         wall0 = time.monotonic()
+        cpu0 = time.process_time()  # this process's CPU (all its threads, DDS included)
         t_wall_report = wall0
         rtf = p["real_time_factor"]
         while rclpy.ok():
             if self.duration > 0 and self.sim.t >= self.duration - 1e-9:
                 wall = time.monotonic() - wall0
+                cpu = time.process_time() - cpu0
                 self.get_logger().info(
                     f"duration {self.duration:g} s reached: {self.sim.t:.1f} s simulated in {wall:.1f} s of wall time "
-                    f"(real-time factor {self.sim.t / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out"
+                    f"(real-time factor {self.sim.t / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out; "
+                    f"CPU {cpu:.1f} s ({self.sim.t / max(cpu, 1e-9):.2f} simulated s per CPU s)"
                 )
                 return
             for f in self.sim.step():
                 self._report_fault(f, active=False)
-            if self.pending_events:
+            if self.sim.pending_events:
                 self._run_events()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
             self._publish(force_clock=tick)
@@ -553,6 +625,7 @@ class SimBridge(Node):
                 ok = self._wait(
                     ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}"
                 )
+                self._apply_inbox()  # at this physics step, whenever within the wait they arrived
                 if not ok and rclpy.ok():
                     self.lockstep_misses += 1
                     self.get_logger().warn(
