@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import re
+
 from helpers.ros_harness import start_pair_team
 
 
 def _t(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _setpoints_from(launcher, vid: str, source: str) -> int:
+    """How often vehicle control of `vid` switched its setpoints to `source` (its log is its record of orders)."""
+    text = next(p for p in launcher.procs if p.name == "level1_stack").output()
+    return len(re.findall(rf"{vid}\.vehicle_control_agent\]: setpoints now from {source} ", text))
 
 
 def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguration(launcher, probe):
@@ -27,6 +35,7 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     probe.spin_for(5.0)  # nominal flight with sensor noise: no alarm may be raised
     assert not detected["uav1"] and not detected["uav2"], [d.description for d in detected["uav1"] + detected["uav2"]]
 
+    holds = _setpoints_from(launcher, "uav1", "hold")
     res = probe.call(
         InjectFault,
         names.INJECT_FAULT_SRV,
@@ -43,6 +52,9 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     assert _t(d.header.stamp) - onset <= 2.0, (onset, _t(d.header.stamp), d.description)
     assert d.action == FaultReport.ACTION_LEAVE_FORMATION and d.replan_requested
     assert d.residual < d.threshold
+    print(f"engine out detected {_t(d.header.stamp) - onset:.3f} s after the onset (simulated time)")
+    # the reconfiguration: uav1's vehicle control leaves the formation and holds
+    probe.spin_until(lambda: _setpoints_from(launcher, "uav1", "hold") > holds, 10.0, "uav1's vehicle control holding")
 
     res = probe.call(
         InjectFault,
@@ -58,6 +70,8 @@ def test_engine_out_within_2_s_and_heartbeat_loss_within_3_s_then_reconfiguratio
     onset = next(f.onset_time for f in truth if f.vehicle_id == "uav2")
     hb = next(d for d in detected["uav2"] if d.fault == FaultReport.FAULT_HEARTBEAT_LOSS)
     assert _t(hb.header.stamp) - onset <= 3.0, (onset, _t(hb.header.stamp), hb.description)
+    print(f"heartbeat loss detected {_t(hb.header.stamp) - onset:.3f} s after the onset (simulated time)")
+    assert hb.action == FaultReport.ACTION_NONE  # configured: the autopilot's own failsafe acts
     assert all(d.fault == FaultReport.FAULT_HEARTBEAT_LOSS for d in detected["uav2"])  # nothing else was flagged
 
     bad = probe.call(

@@ -22,6 +22,8 @@
     velocity_bias_z: 0.0  # Velocity (INS) bias, up [m/s], range [-100.0, 100.0]
     yaw_sigma_deg: 0.5  # Yaw noise of the estimate [deg], range [0.0, 45.0]
     yaw_bias_deg: 0.0  # Yaw bias of the estimate [deg], range [-180.0, 180.0]
+    airspeed_sigma: 0.3  # White noise of the measured airspeed (pitot) [m/s], range [0.0, 10.0]
+    airspeed_timeout: 3.0  # Airspeed-measurement silence after which the airspeed is unknown [s], range [0.05, 60.0]
     dropout_probability: 0.0  # Probability that a state estimate is not published, range [0.0, 0.99]
     gps_timeout: 2.0  # GPS silence (after a first message) that is a GPS loss (NO_FIX is at once) [s], range [0.01, 60.0]
     gps_sigma: 2.5  # GPS position sigma assumed when the receiver reports no covariance [m], range [0.01, 1000.0]

@@ -12,6 +12,22 @@
     engine_confirm: 0.8  # Time the engine residual must persist [s], range [0.01, 60.0]
     heartbeat_timeout: 2.5  # Autopilot status silence that is a heartbeat loss [s], range [0.1, 60.0]
     gps_timeout: 2.0  # State-estimate silence that is a GPS loss [s], range [0.05, 60.0]
+    max_bank_deg: 29.999999999999996  # Bank limit of the baseline autopilot [deg], range [1.0, 89.0]
+    heading_gain: 0.6  # Heading loop: bank per heading error (reference model) [rad/rad], range [0.01, 10.0]
+    surface_lag: 0.6  # Lag of the bank behind the heading loop's command [s], range [0.01, 10.0]
+    surface_tau: 1.0  # Low-pass time constant of the bank residual [s], range [0.01, 10.0]
+    surface_residual_deg: 14.999999999999998  # Bank-residual threshold of a stuck surface [deg], range [0.5, 90.0]
+    surface_bank_margin_deg: 20.0  # Bank beyond the limit that no command explains (a stuck surface at once) [deg], range [1.0, 90.0]
+    surface_confirm: 3.0  # Time the bank residual must persist [s], range [0.01, 60.0]
+    surface_altitude_band: 10.0  # Stuck-surface check only this close to the commanded altitude (elevons not busy climbing) [m], range [0.1, 10000.0]
+    gps_bias_threshold: 8.0  # Horizontal step of the GPS error that is a bias [m], range [0.1, 10000.0]
+    gps_bias_tau: 0.3  # Short-term mean of GPS minus dead reckoning [s], range [0.01, 60.0]
+    gps_bias_baseline_tau: 30.0  # Long-term mean of GPS minus dead reckoning [s], range [0.1, 10000.0]
+    gps_bias_confirm: 0.3  # Time the GPS-error step must persist [s], range [0.01, 60.0]
+    comm_timeout: 3.0  # Time without hearing any neighbour that is a comm loss [s], range [0.1, 600.0]
     action_engine_out: "leave_formation"  # Reconfiguration on engine out: none, degraded, leave_formation, return, land
+    action_surface_stuck: "return"  # Reconfiguration on a stuck control surface
     action_gps_loss: "leave_formation"  # Reconfiguration on GPS loss
+    action_gps_bias: "leave_formation"  # Reconfiguration on a GPS bias (position no longer trusted)
+    action_comm_loss: "degraded"  # Reconfiguration on comm loss (bearing-only formation flies on its own sensors)
     action_heartbeat_loss: "none"  # Reconfiguration on autopilot heartbeat loss (the autopilot's own failsafe acts)

@@ -20,6 +20,15 @@ Two modes, chosen by what arrives (`StateEstimator`):
   position variance grows as ``(dead_reckoning_drift * age)^2``. On the first
   fix after a loss the position jumps back to the fix.
 
+Airspeed: the autopilot's measured true airspeed (AutopilotStatus.airspeed, a
+pitot or the model's, at the status rate, 5 Hz) gets the configured white noise
+``airspeed_sigma`` and feeds a wind estimator (`WindEstimator`: an extended
+Kalman filter of the horizontal wind w from V_a = |v_ground - w| with a
+random-walk wind). Each estimate's airspeed is then |v_ins - w| at the estimate's
+own rate (50 Hz), so it is as smooth as the INS velocity and right in wind, where
+the ground speed is off by up to |w|. Without a measurement for
+``airspeed_timeout`` seconds (or never) the airspeed is NaN (unknown).
+
 Dropouts: each estimate is withheld with ``dropout_probability`` (the internal
 state still advances, as a receiver losing messages would).
 """
@@ -27,7 +36,7 @@ state still advances, as a receiver losing messages would).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pymap3d
@@ -62,9 +71,10 @@ class NoiseModel:
     position_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, ENU (no-GPS mode only)
     velocity_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU: what dead reckoning drifts with
     yaw_bias: float = 0.0  # rad
+    airspeed_sigma: float = 0.3  # m/s, white noise of the measured airspeed (pitot)
 
     def validate(self) -> None:
-        for name in ("position_sigma", "velocity_sigma", "yaw_sigma"):
+        for name in ("position_sigma", "velocity_sigma", "yaw_sigma", "airspeed_sigma"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v}")
@@ -218,15 +228,58 @@ class EstimatorConfig:
     dropout_probability: float = 0.0  # probability that an estimate is withheld
     gps_timeout: float = 2.0  # s without any GPS message (after one was seen): a loss (kept long: a loaded node lags)
     dead_reckoning_drift: float = 0.5  # m/s, assumed 1-sigma velocity error: variance growth since the fix
+    airspeed_timeout: float = 3.0  # s without an airspeed measurement: the airspeed is unknown (NaN)
 
     def validate(self) -> None:
         self.noise.validate()
+        if not (math.isfinite(self.airspeed_timeout) and self.airspeed_timeout > 0):
+            raise ValueError(f"airspeed_timeout must be a finite number > 0 s, got {self.airspeed_timeout}")
         if not (0.0 <= self.dropout_probability < 1.0):
             raise ValueError(f"dropout_probability must be in [0, 1), got {self.dropout_probability}")
         if not (math.isfinite(self.gps_timeout) and self.gps_timeout > 0):
             raise ValueError(f"gps_timeout must be a finite number > 0 s, got {self.gps_timeout}")
         if not (math.isfinite(self.dead_reckoning_drift) and self.dead_reckoning_drift >= 0):
             raise ValueError(f"dead_reckoning_drift must be a finite number >= 0 m/s, got {self.dead_reckoning_drift}")
+
+
+class WindEstimator:
+    """Horizontal wind from measured airspeed and ground velocity: an EKF on w (2 states, ENU m/s).
+
+    Model: V_a^2 = |v_h - w|^2 + v_z^2 (no vertical wind, the air velocity's direction free: no
+    heading or sideslip needed, so it serves fixed wings and multirotors alike); w a random walk of
+    ``walk`` m/s per sqrt(s). A straight flight observes the along-track wind only, which is exactly
+    what the airspeed along that track needs; the rest comes with the first turn.
+    """
+
+    def __init__(self, measurement_sigma: float, walk: float = 0.1, initial_sigma: float = 8.0) -> None:
+        self.w = np.zeros(2)
+        self.P = np.eye(2) * initial_sigma**2
+        self.R = measurement_sigma**2
+        self.walk = walk
+        self.t: float | None = None
+        self.updates = 0
+
+    def airspeed(self, v_ground: np.ndarray) -> float:
+        """|v - w| for a ground velocity v (ENU, m/s)."""
+        ax, ay = float(v_ground[0]) - self.w[0], float(v_ground[1]) - self.w[1]
+        return math.sqrt(ax * ax + ay * ay + float(v_ground[2]) ** 2)
+
+    def update(self, t: float, airspeed: float, v_ground: np.ndarray) -> None:
+        if self.t is not None and t > self.t:
+            self.P = self.P + np.eye(2) * (self.walk**2 * (t - self.t))
+        self.t = t if self.t is None else max(self.t, t)
+        a = np.array([float(v_ground[0]) - self.w[0], float(v_ground[1]) - self.w[1]])
+        h = self.airspeed(v_ground)
+        ah = float(np.hypot(*a))
+        if ah < 1.0:  # (nearly) still in the air mass: the wind's direction is not observable here
+            return
+        H = -a / h  # d h / d w
+        S = float(H @ self.P @ H) + self.R
+        K = self.P @ H / S
+        self.w = self.w + K * (airspeed - h)
+        self.P = (np.eye(2) - np.outer(K, H)) @ self.P
+        self.P = 0.5 * (self.P + self.P.T)
+        self.updates += 1
 
 
 class StateEstimator:
@@ -248,6 +301,11 @@ class StateEstimator:
         self._var_t = -math.inf  # time the variance refers to (the fix, or the initial alignment)
         self.dropped = 0
         self.last_fix_jump = 0.0  # m, see _gps_ins
+        # measurement noise plus model error (sideslip-free air-data, vertical wind): 0.3 m/s
+        self.wind = WindEstimator(math.hypot(config.noise.airspeed_sigma, 0.3))
+        # its own noise stream (spawned: the INS draws stay what they were without airspeed measurements)
+        self._rng_airspeed = rng.spawn(1)[0]
+        self._airspeed_t = -math.inf  # stamp of the newest airspeed measurement
 
     @property
     def mode(self) -> str:
@@ -287,6 +345,25 @@ class StateEstimator:
     def _gps_ok(self, t: float) -> bool:
         return self._fix is not None and self._last_gps_has_fix and t - self._last_gps_t <= self.config.gps_timeout
 
+    def on_airspeed(self, t: float, airspeed: float) -> str:
+        """Take in one measured true airspeed (m/s) at time t: '' if used, else why it was rejected."""
+        if not (math.isfinite(t) and math.isfinite(airspeed)):
+            return f"non-finite airspeed measurement ({airspeed} m/s at t={t})"
+        if not 0.0 <= airspeed <= 150.0:
+            return f"implausible airspeed {airspeed:g} m/s (expected 0..150)"
+        if self._v is None:
+            return "no INS velocity yet to relate the airspeed to"
+        s = self.config.noise.airspeed_sigma
+        measured = airspeed + (float(self._rng_airspeed.normal(0.0, s)) if s else 0.0)
+        self.wind.update(t, max(measured, 0.0), self._v)
+        self._airspeed_t = max(self._airspeed_t, t)
+        return ""
+
+    @property
+    def wind_estimate(self) -> np.ndarray:
+        """Horizontal wind (ENU, m/s) the airspeed is computed with."""
+        return self.wind.w.copy()
+
     def on_raw(self, raw: RawState) -> Estimate | None:
         """The estimate for one raw sample, or None when this sample is a dropout."""
         c = self.config
@@ -296,6 +373,10 @@ class StateEstimator:
             self._var, self._var_t = np.full(3, est.position_variance), raw.t
         else:
             est = self._gps_ins(raw)
+        if raw.t - self._airspeed_t <= c.airspeed_timeout and self.wind.updates > 0:
+            est = replace(est, airspeed=self.wind.airspeed(est.velocity))
+        elif self._airspeed_t > -math.inf:
+            est = replace(est, airspeed=math.nan)  # the measurement went stale: unknown
         if c.dropout_probability > 0.0 and self.rng.random() < c.dropout_probability:
             self.dropped += 1
             return None

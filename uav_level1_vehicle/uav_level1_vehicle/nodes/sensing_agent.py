@@ -5,7 +5,8 @@
 Subscribes  sim/odom (nav_msgs/Odometry: simulator ground truth, or autopilot
             telemetry through the same topic), sim/gps (sensor_msgs/NavSatFix:
             the GPS receiver, optional), /sim/ground_truth (uav_team_msgs/TrackArray:
-            where the other vehicles, targets and obstacles are)
+            where the other vehicles, targets and obstacles are), autopilot/status
+            (AutopilotStatus: the measured true airspeed)
 Publishes   state (VehicleState, one per odom sample unless dropped out),
             sensing/bearings (BearingArray, every `bearing_period` of odom time),
             sensing/detections (DetectionArray, one scan per ground-truth message)
@@ -14,7 +15,9 @@ Estimate (core/estimate.py): without any sim/gps message the raw state plus
 noise and bias, gps_valid true; once the receiver is heard, the position comes
 from its fixes (propagated with the INS velocity) and on NO_FIX or `gps_timeout`
 s of silence it is dead-reckoned with gps_valid false. The geodetic origin
-parameters must be the scenario's (the map frame's anchor).
+parameters must be the scenario's (the map frame's anchor). Airspeed: the
+autopilot's measurement (plus `airspeed_sigma` noise) through a wind estimate,
+|v - w| at the state rate; NaN without a measurement for `airspeed_timeout` s.
 Bearings (core/bearings.py): seed 002's bearings, CCW from the heading, with
 noise, field of view and range. Detections (core/detections.py): within
 `sensor_range`, with miss and false-alarm probabilities and position noise.
@@ -48,7 +51,15 @@ from uav_level1_vehicle.core.estimate import (
 )
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import Bearing, BearingArray, Detection, DetectionArray, TrackArray, VehicleState
+from uav_team_msgs.msg import (
+    AutopilotStatus,
+    Bearing,
+    BearingArray,
+    Detection,
+    DetectionArray,
+    TrackArray,
+    VehicleState,
+)
 
 CLASS_VEHICLE = Detection.CLASS_VEHICLE
 CLASS_TARGET = Detection.CLASS_TARGET
@@ -80,6 +91,8 @@ PARAMS = (
     Param("velocity_bias_z", 0.0, "Velocity (INS) bias, up", "m/s", -100.0, 100.0),
     Param("yaw_sigma_deg", 0.5, "Yaw noise of the estimate", "deg", 0.0, 45.0),
     Param("yaw_bias_deg", 0.0, "Yaw bias of the estimate", "deg", -180.0, 180.0),
+    Param("airspeed_sigma", 0.3, "White noise of the measured airspeed (pitot)", "m/s", 0.0, 10.0),
+    Param("airspeed_timeout", 3.0, "Airspeed-measurement silence after which the airspeed is unknown", "s", 0.05, 60.0),
     Param("dropout_probability", 0.0, "Probability that a state estimate is not published", "", 0.0, 0.99),
     Param(
         "gps_timeout",
@@ -140,8 +153,11 @@ class SensingAgent(Node):
             position_bias=(p["position_bias_x"], p["position_bias_y"], p["position_bias_z"]),
             velocity_bias=(p["velocity_bias_x"], p["velocity_bias_y"], p["velocity_bias_z"]),
             yaw_bias=math.radians(p["yaw_bias_deg"]),
+            airspeed_sigma=p["airspeed_sigma"],
         )
-        config = EstimatorConfig(noise, p["dropout_probability"], p["gps_timeout"], p["dead_reckoning_drift"])
+        config = EstimatorConfig(
+            noise, p["dropout_probability"], p["gps_timeout"], p["dead_reckoning_drift"], p["airspeed_timeout"]
+        )
         vid_hash = sum((i + 1) * ord(c) for i, c in enumerate(self.vehicle_id))
         # One stream per purpose, so that turning one noise on does not change another's draws.
         rng_est, rng_bearing, rng_detect = (np.random.default_rng([p["seed"], vid_hash, k]) for k in range(3))
@@ -163,6 +179,8 @@ class SensingAgent(Node):
         self.create_subscription(Odometry, names.SIM_ODOM, self._on_odom, names.ODOM_QOS)
         self.create_subscription(NavSatFix, names.SIM_GPS, self._on_gps, names.SENSOR_QOS)
         self.create_subscription(TrackArray, names.SIM_GROUND_TRUTH, self._on_truth, names.SENSOR_QOS)
+        self.create_subscription(AutopilotStatus, names.AUTOPILOT_STATUS, self._on_status, names.COMMAND_QOS)
+        self.rejected_airspeed = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"sensing for {self.vehicle_id}: bearings every {self.bearing_period:g} s, "
@@ -212,6 +230,16 @@ class SensingAgent(Node):
             self.gps_sigma,
         )
         self.estimator.on_gps(fix, received_at=self.truth.t if self.truth is not None else -math.inf)
+
+    def _on_status(self, msg: AutopilotStatus) -> None:
+        if math.isnan(msg.airspeed):
+            return  # the autopilot does not know it (NaN is the message's "unknown")
+        why = self.estimator.on_airspeed(stamp_to_s(msg.header.stamp), msg.airspeed)
+        if why:
+            self.rejected_airspeed += 1
+            self.get_logger().warn(
+                f"rejected airspeed measurement: {why} ({self.rejected_airspeed} so far)", throttle_duration_sec=5.0
+            )
 
     def _on_odom(self, msg: Odometry) -> None:
         raw = raw_from_odom(msg)

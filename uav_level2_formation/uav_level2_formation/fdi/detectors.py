@@ -19,8 +19,39 @@ confirmation time so that sensor noise does not raise alarms:
 - GPS loss: the estimate says its position is dead-reckoned (gps_valid false),
   flagged at the next check; or no state estimate at all for `gps_timeout`
   seconds (kept long: under a loaded lockstep run estimates can lag the clock
-  by most of a second, which must not read as a fault).
+  by most of a second, which must not read as a fault);
+- stuck control surface (lateral: an aileron / elevon that no longer answers):
+  the bank residual between the roll the vehicle flies and a reference model of
+  the baseline autopilot's heading loop driven by the setpoint being flown
+  (HEADING_ALT_SPEED: heading psi_sp and yaw-rate feed-forward w_ff),
+      phi_cmd = clip(atan(V w_ff / g) + heading_gain * wrap(psi_sp - psi), +-max_bank)
+  (the coordinated-turn feed-forward plus the proportional heading term of
+  uav_sim_bridge's fixed-wing autopilot, models/fixed_wing_autopilot.py), lagged
+  by `surface_lag` (the roll loop), residual = roll - model low-passed over
+  `surface_tau`. A turn rate cannot serve here: the Zagi's adverse yaw makes
+  the yaw rate lag the bank by a second and more in roll reversals. Above
+  `surface_residual` (or a bank beyond max_bank + `surface_bank_margin`,
+  which the autopilot never commands) for `surface_confirm` seconds it is a
+  stuck surface. Only evaluated for a fixed wing, while HEADING_ALT_SPEED
+  setpoints arrive (other modes - hold, return, land - are flown by the
+  autopilot's own guidance) and within `surface_altitude_band` of the commanded
+  altitude (a climb or descent busies the elevons, which then roll slower);
+  latched until the loop is seen following its commands again;
+- GPS bias (a jump of the receiver's error): the GPS-based position estimate
+  minus the position dead-reckoned from the estimate's own velocity since the
+  first sample, d = p - integral(v dt), is the receiver's error (plus a slow
+  INS drift); its short-term mean (`gps_bias_tau`) minus its long-term mean
+  (`gps_bias_baseline_tau`, frozen while a bias is flagged) is the residual,
+  horizontal, m. Above `gps_bias_threshold` for `gps_bias_confirm` s it is a bias;
+- comm loss: nothing heard from any neighbour (the newest entry of the
+  communication agent's NeighborTable, by its age) for `comm_timeout` seconds,
+  once at least one neighbour had been heard (a lone vehicle has no link to lose).
 
+Isolation: the energy model holds inside the bank envelope only, so engine out
+is not evaluated while the bank is beyond max_bank + surface_bank_margin or a
+stuck surface is active (a stuck aileron rolling the aircraft into a descending
+spiral would otherwise read as an engine failure).
+Inputs with NaN or inf are rejected with a reason (and counted), never used.
 Each fault is reported once when detected and once when it clears.
 """
 
@@ -29,8 +60,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-ENGINE_OUT, GPS_LOSS, HEARTBEAT_LOSS = 1, 3, 7  # FaultReport.FAULT_* codes
+import numpy as np
+
+# FaultReport.FAULT_* codes
+ENGINE_OUT, SURFACE_STUCK, GPS_LOSS, GPS_BIAS, COMM_LOSS, HEARTBEAT_LOSS = 1, 2, 3, 4, 6, 7
+#: detector names (parameter suffixes, diagnostics names), in report order
+FAULT_NAMES = {
+    ENGINE_OUT: "engine_out",
+    SURFACE_STUCK: "surface_stuck",
+    GPS_LOSS: "gps_loss",
+    GPS_BIAS: "gps_bias",
+    COMM_LOSS: "comm_loss",
+    HEARTBEAT_LOSS: "heartbeat_loss",
+}
+HEADING_ALT_SPEED = 1  # AutopilotSetpoint.MODE_HEADING_ALT_SPEED
+OVER_BANK_HOLD = 2.0  # s an excursion beyond the bank envelope counts as evidence of a stuck surface
 G = 9.80665
+
+
+def wrap_pi(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)
 
 
 @dataclass(frozen=True)
@@ -43,12 +96,45 @@ class FdiConfig:
     energy_tau: float = 0.15  # s, low-pass time constant of the energy rate and residual
     heartbeat_timeout: float = 2.5  # s without autopilot status
     gps_timeout: float = 2.0  # s without any state estimate (gps_valid false is flagged at once)
+    # stuck surface
+    max_bank: float = math.radians(30.0)  # rad, the baseline autopilot's bank limit
+    heading_gain: float = 0.6  # rad of bank per rad of heading error of the autopilot's heading loop
+    surface_lag: float = 0.6  # s, lag of the bank behind the heading loop's command
+    surface_tau: float = 1.0  # s, low-pass of the bank residual
+    surface_residual: float = math.radians(15.0)  # rad, threshold of the filtered bank residual
+    surface_bank_margin: float = math.radians(20.0)  # rad beyond max_bank that no autopilot command explains
+    surface_confirm: float = 3.0  # s the residual must persist (a roll reversal at low speed lags up to ~2 s)
+    surface_altitude_band: float = 10.0  # m: evaluated only this close to the commanded altitude (elevons free)
+    # GPS bias
+    gps_bias_threshold: float = 8.0  # m, horizontal step of the GPS error
+    gps_bias_tau: float = 0.3  # s, short-term mean of the GPS-minus-dead-reckoning difference
+    gps_bias_baseline_tau: float = 30.0  # s, long-term mean (the receiver's usual error)
+    gps_bias_confirm: float = 0.3  # s the step must persist
+    # comm
+    comm_timeout: float = 3.0  # s without hearing any neighbour
 
     def validate(self) -> None:
-        for name in ("engine_confirm", "energy_tau", "heartbeat_timeout", "gps_timeout"):
+        for name in (
+            "engine_confirm", "energy_tau", "heartbeat_timeout", "gps_timeout", "surface_lag", "surface_tau",
+            "surface_confirm", "gps_bias_tau", "gps_bias_baseline_tau", "gps_bias_confirm", "comm_timeout",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0 s, got {v}")
+        for name, unit in (
+            ("heading_gain", "rad/rad"), ("surface_residual", "rad"), ("gps_bias_threshold", "m"),
+            ("surface_bank_margin", "rad"), ("surface_altitude_band", "m"),
+        ):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0 {unit}, got {v}")
+        if not (math.isfinite(self.max_bank) and 0 < self.max_bank < math.pi / 2):
+            raise ValueError(f"max_bank must be in (0, pi/2) rad, got {self.max_bank}")
+        if self.gps_bias_baseline_tau <= 3 * self.gps_bias_tau:
+            raise ValueError(
+                f"gps_bias_baseline_tau ({self.gps_bias_baseline_tau} s) must be well above gps_bias_tau "
+                f"({self.gps_bias_tau} s): more than 3 times"
+            )
         for name in ("thrust_power", "speed_power", "load_power"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name} must be a finite number, got {getattr(self, name)}")
@@ -71,6 +157,103 @@ class Detection:
     description: str
 
 
+class SurfaceResidual:
+    """Bank residual of the lateral control loop (module docstring: stuck control surface)."""
+
+    def __init__(self, cfg: FdiConfig) -> None:
+        self.cfg = cfg
+        self.setpoint: tuple[float, float, float, float] | None = (
+            None  # (t, yaw, yaw_rate, altitude), HEADING_ALT_SPEED
+        )
+        self._t: float | None = None
+        self._model = 0.0  # rad, the bank the autopilot would have reached (right wing down positive)
+        self.residual = 0.0  # rad, bank flown minus model, filtered
+        self.roll = 0.0
+        self.evaluated = False  # the last state was in a monitored mode
+        self.enabled = False  # a fixed wing (AutopilotStatus.vehicle_model): set by FaultDetector.on_status
+        self._over_bank_t = -math.inf  # last time the bank was beyond the envelope
+
+    def on_setpoint(self, t: float, mode: int, yaw: float, yaw_rate: float, altitude: float = math.nan) -> None:
+        if mode == HEADING_ALT_SPEED and _finite(t, yaw):
+            self.setpoint = (t, yaw, yaw_rate if math.isfinite(yaw_rate) else 0.0, altitude)
+        else:
+            self.setpoint = None  # not a mode the reference model describes
+
+    def bank_command(self, yaw: float, v: float) -> float:
+        """The heading loop's bank command for the current setpoint, rad, right wing down positive (REP 103 roll)."""
+        c, sp = self.cfg, self.setpoint
+        assert sp is not None
+        ccw = math.atan(v * sp[2] / G) + c.heading_gain * wrap_pi(sp[1] - yaw)  # a CCW turn banks left
+        return -min(max(ccw, -c.max_bank), c.max_bank)
+
+    def on_state(self, t: float, yaw: float, roll: float, v: float, z: float = math.nan) -> None:
+        c = self.cfg
+        self.roll = roll
+        if abs(roll) > c.max_bank + c.surface_bank_margin:
+            self._over_bank_t = t
+        dt = t - self._t if self._t is not None else 0.0
+        self._t = t if self._t is None else max(self._t, t)
+        sp = self.setpoint
+        climbing = (
+            math.isfinite(sp[3]) and math.isfinite(z) and abs(sp[3] - z) > c.surface_altitude_band if sp else False
+        )
+        if not self.enabled or sp is None or t - sp[0] > 1.0 or not v > 3.0 or dt <= 0.0 or climbing:
+            self.evaluated = False
+            return
+        if not self.evaluated:  # (re-)entering the monitored mode: start from what is flown
+            self._model, self.residual = roll, 0.0
+            self.evaluated = True
+            return
+        self._model += (1.0 - math.exp(-dt / c.surface_lag)) * (self.bank_command(yaw, v) - self._model)
+        self.residual += (1.0 - math.exp(-dt / c.surface_tau)) * (roll - self._model - self.residual)
+
+    @property
+    def over_bank(self) -> bool:
+        """Beyond the bank envelope now or within the last OVER_BANK_HOLD s (an aircraft rolling over and over
+        passes through the envelope on every turn: that must not restart the confirmation)."""
+        return self._t is not None and self._t - self._over_bank_t <= OVER_BANK_HOLD
+
+    @property
+    def bad(self) -> bool:
+        return (self.evaluated and abs(self.residual) > self.cfg.surface_residual) or self.over_bank
+
+
+class GpsBiasResidual:
+    """Step of the GPS error: position minus dead reckoning, short vs long mean (module docstring)."""
+
+    def __init__(self, cfg: FdiConfig) -> None:
+        self.cfg = cfg
+        self._t: float | None = None
+        self._dr: np.ndarray | None = None  # dead-reckoned position
+        self._v: np.ndarray | None = None
+        self._short = np.zeros(2)
+        self._base = np.zeros(2)
+        self.frozen = False  # the baseline is held while a bias is flagged
+
+    def on_state(self, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
+        if self._t is None or self._dr is None or self._v is None:
+            self._t, self._dr, self._v = t, position.copy(), velocity.copy()
+            return
+        dt = t - self._t
+        if dt <= 0.0:
+            return
+        self._dr = self._dr + 0.5 * (self._v + velocity) * dt
+        self._t, self._v = t, velocity.copy()
+        d = (position - self._dr)[:2]
+        self._short += (1.0 - math.exp(-dt / self.cfg.gps_bias_tau)) * (d - self._short)
+        if not self.frozen:
+            self._base += (1.0 - math.exp(-dt / self.cfg.gps_bias_baseline_tau)) * (self._short - self._base)
+
+    @property
+    def residual(self) -> float:
+        """m, horizontal step of the GPS error."""
+        return float(np.hypot(*(self._short - self._base)))
+
+    @property
+    def step(self) -> np.ndarray:
+        return self._short - self._base
+
+
 class FaultDetector:
     """Residual-based FDI for one vehicle."""
 
@@ -82,10 +265,23 @@ class FaultDetector:
         self._gps_valid = True
         self._status_t: float | None = None
         self._throttle: float | None = None
+        # The energy model is a fixed wing's (thrust power per throttle^2 at airspeed V): a hovering multirotor
+        # violates it all the time. Off once AutopilotStatus names a model that is not a fixed wing.
+        self.engine_model_applies = True
         self._prev: tuple[float, float] | None = None  # (t, airspeed)
         self._edot = 0.0  # W/kg, observed energy rate, filtered
         self._residual = 0.0  # W/kg, observed minus modelled energy rate, filtered
-        self._engine_since: float | None = None
+        self._since: dict[int, float | None] = {ENGINE_OUT: None, SURFACE_STUCK: None, GPS_BIAS: None}
+        self.surface = SurfaceResidual(config)
+        self.gps_bias = GpsBiasResidual(config)
+        self._heard_t: float | None = None  # newest time any neighbour was heard
+        self.rejected: dict[str, int] = {}
+        self.last_rejection = ""
+
+    def _reject(self, source: str, why: str) -> str:
+        self.rejected[source] = self.rejected.get(source, 0) + 1
+        self.last_rejection = f"{source}: {why}"
+        return self.last_rejection
 
     def expected_energy_rate(self, airspeed: float, throttle: float, roll: float) -> float:
         """The energy-balance model de/dt = a u^2 V + b V^3 + c n^2 / V (u = throttle), W/kg."""
@@ -93,10 +289,30 @@ class FaultDetector:
         n2 = 1.0 / max(math.cos(roll), 0.2) ** 2
         return c.thrust_power * throttle**2 * v + c.speed_power * v**3 + c.load_power * n2 / v
 
-    def on_state(self, t: float, airspeed: float, climb_rate: float, gps_valid: bool = True, roll: float = 0.0) -> None:
-        """One state estimate: airspeed (m/s), climb rate (m/s, up), roll (rad)."""
-        if not all(math.isfinite(x) for x in (t, airspeed, climb_rate, roll)):
-            return
+    def on_state(
+        self,
+        t: float,
+        airspeed: float,
+        climb_rate: float,
+        gps_valid: bool = True,
+        roll: float = 0.0,
+        *,
+        yaw: float = math.nan,
+        position: tuple[float, float, float] | None = None,
+        velocity: tuple[float, float, float] | None = None,
+    ) -> str:
+        """One state estimate: airspeed (m/s), climb rate (m/s, up), roll (rad, REP 103: right wing down
+        positive), yaw (rad, ENU; NaN: no stuck-surface check), position (m) and velocity (m/s) ENU (None: no
+        GPS-bias check). '' if used, else why it was rejected."""
+        if not _finite(t, airspeed, climb_rate, roll):
+            return self._reject("state", f"non-finite t/airspeed/climb/roll ({t}, {airspeed}, {climb_rate}, {roll})")
+        if airspeed < 0.0:
+            return self._reject("state", f"negative airspeed {airspeed} m/s")
+        pv = None
+        if position is not None and velocity is not None:
+            pv = np.asarray(position, dtype=float), np.asarray(velocity, dtype=float)
+            if not (np.all(np.isfinite(pv[0])) and np.all(np.isfinite(pv[1]))):
+                return self._reject("state", "non-finite position or velocity")
         if self._prev is not None and t > self._prev[0]:
             dt = t - self._prev[0]
             edot = airspeed * (airspeed - self._prev[1]) / dt + G * climb_rate
@@ -108,11 +324,47 @@ class FaultDetector:
         self._prev = (t, airspeed)
         self._state_t = t
         self._gps_valid = gps_valid
+        if math.isfinite(yaw):
+            self.surface.on_state(t, yaw, roll, airspeed, float(pv[0][2]) if pv is not None else math.nan)
+        if pv is not None:
+            self.gps_bias.on_state(t, *pv)
+        return ""
 
-    def on_status(self, t: float, throttle: float) -> None:
+    def on_status(self, t: float, throttle: float, fixed_wing: bool | None = None) -> str:
+        """Autopilot status: throttle [0, 1]; fixed_wing (from the vehicle model; None: unknown) enables the
+        stuck-surface check, whose reference model is a fixed wing's heading loop, and the engine-out check, whose
+        energy model is a fixed wing's."""
+        if not math.isfinite(t):
+            return self._reject("status", f"non-finite stamp {t}")
+        if fixed_wing is not None:
+            self.surface.enabled = fixed_wing
+            self.engine_model_applies = fixed_wing
         self._status_t = t
         if math.isfinite(throttle):
             self._throttle = min(max(throttle, 0.0), 1.0)
+        return ""
+
+    def on_setpoint(self, t: float, mode: int, yaw: float, yaw_rate: float, altitude: float = math.nan) -> str:
+        """The autopilot setpoint being sent (AutopilotSetpoint: mode, yaw rad ENU, yaw_rate rad/s, altitude m)."""
+        if not math.isfinite(t):
+            return self._reject("setpoint", f"non-finite stamp {t}")
+        if mode == HEADING_ALT_SPEED and not math.isfinite(yaw):
+            self.surface.on_setpoint(t, -1, yaw, yaw_rate)
+            return self._reject("setpoint", f"HEADING_ALT_SPEED setpoint with yaw {yaw}")
+        self.surface.on_setpoint(t, mode, yaw, yaw_rate, altitude)
+        return ""
+
+    def on_neighbors(self, t: float, ages: list[float]) -> str:
+        """One neighbour table at time t: the age (s) of each entry's newest broadcast."""
+        if not math.isfinite(t):
+            return self._reject("neighbors", f"non-finite stamp {t}")
+        good = [a for a in ages if math.isfinite(a) and a >= 0.0]
+        if len(good) < len(ages):
+            self._reject("neighbors", f"{len(ages) - len(good)} entries with a non-finite or negative age")
+        if good:
+            heard = t - min(good)
+            self._heard_t = heard if self._heard_t is None else max(self._heard_t, heard)
+        return ""
 
     @property
     def energy_rate(self) -> float:
@@ -135,24 +387,81 @@ class FaultDetector:
             return [Detection(fault, False, now, onset, residual, threshold, f"cleared: {text}")]
         return []
 
+    def _persist(self, fault: int, bad: bool, t: float, now: float, confirm: float) -> tuple[bool, float]:
+        """(confirmed, onset): `bad` must have held since the onset for `confirm` seconds."""
+        if bad and self._since[fault] is None:
+            self._since[fault] = t
+        elif not bad:
+            self._since[fault] = None
+        since = self._since[fault]
+        return since is not None and now - since >= confirm, since if since is not None else now
+
+    def residuals(self, now: float) -> dict[int, tuple[float, float, bool, str]]:
+        """Per detector: (residual, threshold, evaluated, unit) at time `now` (for diagnostics)."""
+        c = self.cfg
+        hb = now - self._status_t if self._status_t is not None else math.nan
+        st = now - self._state_t if self._state_t is not None else math.nan
+        cm = now - self._heard_t if self._heard_t is not None else math.nan
+        return {
+            ENGINE_OUT: (
+                self._residual,
+                c.engine_residual,
+                self._throttle is not None and self.engine_model_applies,
+                "W/kg",
+            ),
+            SURFACE_STUCK: (self.surface.residual, c.surface_residual, self.surface.evaluated, "rad"),
+            GPS_LOSS: (st, c.gps_timeout, self._state_t is not None, "s"),
+            GPS_BIAS: (self.gps_bias.residual, c.gps_bias_threshold, self.gps_bias._t is not None, "m"),
+            COMM_LOSS: (cm, c.comm_timeout, self._heard_t is not None, "s"),
+            HEARTBEAT_LOSS: (hb, c.heartbeat_timeout, self._status_t is not None, "s"),
+        }
+
     def check(self, now: float) -> list[Detection]:
         """New detections and clearings at time `now`."""
         c, out = self.cfg, []
-        # engine: energy falling at full throttle
-        if self._state_t is not None and self._throttle is not None:
+        # engine: energy falling at full throttle (not evaluated outside the bank envelope: see isolation)
+        if self._state_t is not None and self._throttle is not None and self.engine_model_applies:
             r = self.energy_residual
-            bad = r < c.engine_residual
-            if bad and self._engine_since is None:
-                self._engine_since = self._state_t
-            elif not bad:
-                self._engine_since = None
-            confirmed = self._engine_since is not None and now - self._engine_since >= c.engine_confirm
+            lateral = self.surface.over_bank or SURFACE_STUCK in self.active  # outside the model's envelope
+            bad = r < c.engine_residual and not lateral
+            confirmed, onset = self._persist(ENGINE_OUT, bad, self._state_t, now, c.engine_confirm)
             recovered = r > 0.5 * c.engine_residual
             if confirmed or (ENGINE_OUT in self.active and recovered):
                 out += self._set(
-                    ENGINE_OUT, confirmed, now, self._engine_since or now, r, c.engine_residual,
+                    ENGINE_OUT, confirmed, now, onset, r, c.engine_residual,
                     f"energy residual {r:.1f} W/kg < {c.engine_residual:g} W/kg (energy rate {self._edot:.1f} W/kg at throttle {self._throttle:.2f})",
                 )  # fmt: skip
+        # stuck surface: the turn rate does not follow the heading loop's reference
+        if self._state_t is not None:
+            sr = self.surface
+            confirmed, onset = self._persist(SURFACE_STUCK, sr.bad, self._state_t, now, c.surface_confirm)
+            # latched until the loop is seen working again (not merely unmonitored)
+            recovered = sr.evaluated and abs(sr.residual) < 0.5 * c.surface_residual and not sr.over_bank
+            if confirmed or (SURFACE_STUCK in self.active and recovered):
+                out += self._set(
+                    SURFACE_STUCK, confirmed, now, onset, sr.residual, c.surface_residual,
+                    f"bank residual {math.degrees(sr.residual):+.1f} deg (threshold {math.degrees(c.surface_residual):.0f} deg), "
+                    f"bank {math.degrees(sr.roll):+.0f} deg (limit {math.degrees(c.max_bank):.0f} deg)",
+                )  # fmt: skip
+        # GPS bias: a step of the receiver's error
+        if self._state_t is not None:
+            gb = self.gps_bias
+            r = gb.residual
+            confirmed, onset = self._persist(GPS_BIAS, r > c.gps_bias_threshold, self._state_t, now, c.gps_bias_confirm)
+            if confirmed or (GPS_BIAS in self.active and r < 0.5 * c.gps_bias_threshold):
+                e, n = (float(x) for x in gb.step)
+                out += self._set(
+                    GPS_BIAS, confirmed, now, onset, r, c.gps_bias_threshold,
+                    f"GPS error stepped by {r:.1f} m (east {e:+.1f}, north {n:+.1f}; threshold {c.gps_bias_threshold:g} m)",
+                )  # fmt: skip
+            gb.frozen = GPS_BIAS in self.active or self._since[GPS_BIAS] is not None
+        # comm link: no neighbour heard
+        if self._heard_t is not None:
+            age = now - self._heard_t
+            out += self._set(
+                COMM_LOSS, age > c.comm_timeout, now, self._heard_t, age, c.comm_timeout,
+                f"no neighbour heard for {age:.1f} s (timeout {c.comm_timeout:g} s)",
+            )  # fmt: skip
         # autopilot heartbeat
         if self._status_t is not None:
             age = now - self._status_t

@@ -1,11 +1,19 @@
 """fdi_agent: fault detection and identification, reconfiguration, re-plan requests.
 
-Subscribes  state (VehicleState), autopilot/status (AutopilotStatus)
+Subscribes  state (VehicleState), autopilot/status (AutopilotStatus),
+            autopilot/setpoint (AutopilotSetpoint: what the heading loop is asked to fly),
+            comm/neighbors (NeighborTable: who is heard)
 Publishes   fdi/faults (FaultReport: each detection and each clearing, with the
             residual, its threshold, the onset and the action taken; reliable,
-            transient local), /diagnostics (DiagnosticArray, 1 Hz)
-Calls       vehicle_control/command to reconfigure (leave_formation = hold; when
-            every such fault has cleared, follow_guidance again)
+            transient local), /diagnostics (DiagnosticArray, 1 Hz: one status per
+            detector, <ns>/fdi_agent/<fault>, with its residual and threshold)
+Calls       vehicle_control/command to reconfigure (leave_formation = hold,
+            return = rtl, land = land; degraded = no order: the vehicle flies on
+            and the report tells level 3; when every fault that took the vehicle
+            out of formation has cleared, follow_guidance again)
+
+Detectors: engine out, stuck control surface, GPS loss, GPS bias, comm loss,
+autopilot heartbeat loss; each has its `action_<fault>` parameter.
 
 Residuals and thresholds: uav_level2_formation/fdi/detectors.py.
 """
@@ -18,11 +26,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from uav_level1_vehicle.convert import stamp_to_s
+from uav_level1_vehicle.core.envelope import VehicleType, vehicle_type_for_model
 from uav_level2_formation import names
-from uav_level2_formation.fdi.detectors import ENGINE_OUT, GPS_LOSS, HEARTBEAT_LOSS, Detection, FaultDetector, FdiConfig
+from uav_level2_formation.fdi.detectors import FAULT_NAMES, Detection, FaultDetector, FdiConfig
+from uav_team_common.names import AUTOPILOT_SETPOINT
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import AutopilotStatus, FaultReport, VehicleState
+from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, NeighborTable, VehicleState
 from uav_team_msgs.srv import VehicleCommand
 
 ACTIONS = {
@@ -37,7 +47,7 @@ ORDERS = {
     "return": VehicleCommand.Request.ORDER_RTL,
     "land": VehicleCommand.Request.ORDER_LAND,
 }
-NAMES = {ENGINE_OUT: "engine_out", GPS_LOSS: "gps_loss", HEARTBEAT_LOSS: "heartbeat_loss"}
+NAMES = FAULT_NAMES
 
 _D = FdiConfig()  # the core's defaults are the parameters' defaults
 PARAMS = (
@@ -54,12 +64,62 @@ PARAMS = (
         "heartbeat_timeout", _D.heartbeat_timeout, "Autopilot status silence that is a heartbeat loss", "s", 0.1, 60.0
     ),
     Param("gps_timeout", _D.gps_timeout, "State-estimate silence that is a GPS loss", "s", 0.05, 60.0),
+    Param("max_bank_deg", math.degrees(_D.max_bank), "Bank limit of the baseline autopilot", "deg", 1.0, 89.0),
+    Param(
+        "heading_gain", _D.heading_gain, "Heading loop: bank per heading error (reference model)", "rad/rad", 0.01, 10.0
+    ),
+    Param("surface_lag", _D.surface_lag, "Lag of the bank behind the heading loop's command", "s", 0.01, 10.0),
+    Param("surface_tau", _D.surface_tau, "Low-pass time constant of the bank residual", "s", 0.01, 10.0),
+    Param(
+        "surface_residual_deg",
+        math.degrees(_D.surface_residual),
+        "Bank-residual threshold of a stuck surface",
+        "deg",
+        0.5,
+        90.0,
+    ),
+    Param(
+        "surface_bank_margin_deg",
+        math.degrees(_D.surface_bank_margin),
+        "Bank beyond the limit that no command explains (a stuck surface at once)",
+        "deg",
+        1.0,
+        90.0,
+    ),
+    Param("surface_confirm", _D.surface_confirm, "Time the bank residual must persist", "s", 0.01, 60.0),
+    Param(
+        "surface_altitude_band",
+        _D.surface_altitude_band,
+        "Stuck-surface check only this close to the commanded altitude (elevons not busy climbing)",
+        "m",
+        0.1,
+        1e4,
+    ),
+    Param(
+        "gps_bias_threshold", _D.gps_bias_threshold, "Horizontal step of the GPS error that is a bias", "m", 0.1, 1e4
+    ),
+    Param("gps_bias_tau", _D.gps_bias_tau, "Short-term mean of GPS minus dead reckoning", "s", 0.01, 60.0),
+    Param(
+        "gps_bias_baseline_tau",
+        _D.gps_bias_baseline_tau,
+        "Long-term mean of GPS minus dead reckoning",
+        "s",
+        0.1,
+        1e4,
+    ),
+    Param("gps_bias_confirm", _D.gps_bias_confirm, "Time the GPS-error step must persist", "s", 0.01, 60.0),
+    Param("comm_timeout", _D.comm_timeout, "Time without hearing any neighbour that is a comm loss", "s", 0.1, 600.0),
     Param(
         "action_engine_out",
         "leave_formation",
         "Reconfiguration on engine out: none, degraded, leave_formation, return, land",
     ),
+    Param("action_surface_stuck", "return", "Reconfiguration on a stuck control surface"),
     Param("action_gps_loss", "leave_formation", "Reconfiguration on GPS loss"),
+    Param("action_gps_bias", "leave_formation", "Reconfiguration on a GPS bias (position no longer trusted)"),
+    Param(
+        "action_comm_loss", "degraded", "Reconfiguration on comm loss (bearing-only formation flies on its own sensors)"
+    ),
     Param(
         "action_heartbeat_loss",
         "none",
@@ -87,6 +147,19 @@ class FdiAgent(Node):
             engine_confirm=p["engine_confirm"],
             heartbeat_timeout=p["heartbeat_timeout"],
             gps_timeout=p["gps_timeout"],
+            max_bank=math.radians(p["max_bank_deg"]),
+            heading_gain=p["heading_gain"],
+            surface_lag=p["surface_lag"],
+            surface_tau=p["surface_tau"],
+            surface_residual=math.radians(p["surface_residual_deg"]),
+            surface_bank_margin=math.radians(p["surface_bank_margin_deg"]),
+            surface_confirm=p["surface_confirm"],
+            surface_altitude_band=p["surface_altitude_band"],
+            gps_bias_threshold=p["gps_bias_threshold"],
+            gps_bias_tau=p["gps_bias_tau"],
+            gps_bias_baseline_tau=p["gps_bias_baseline_tau"],
+            gps_bias_confirm=p["gps_bias_confirm"],
+            comm_timeout=p["comm_timeout"],
         )
         self.detector = FaultDetector(cfg)
         self.actions = {}
@@ -100,21 +173,42 @@ class FdiAgent(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, names.COMMAND_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(AutopilotStatus, names.AUTOPILOT_STATUS, self._on_status, names.COMMAND_QOS)
+        self.create_subscription(AutopilotSetpoint, AUTOPILOT_SETPOINT, self._on_setpoint, names.COMMAND_QOS)
+        self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbors, names.SENSOR_QOS)
         self.cli = self.create_client(VehicleCommand, names.VEHICLE_COMMAND_SRV)
         self.create_timer(1.0 / p["rate"], self._check)
         self.create_timer(1.0, self._diagnostics)
 
+    def _rejected(self, why: str) -> None:
+        if why:
+            n = sum(self.detector.rejected.values())
+            self.get_logger().warn(f"rejected input: {why} ({n} so far)", throttle_duration_sec=5.0)
+
     def _on_state(self, m: VehicleState) -> None:
-        self.detector.on_state(
-            stamp_to_s(m.header.stamp),
-            m.airspeed if math.isfinite(m.airspeed) else m.groundspeed,
-            m.twist.linear.z,
-            m.gps_valid,
-            roll=_roll(m.pose.orientation),
+        p, v = m.pose.position, m.twist.linear
+        self._rejected(
+            self.detector.on_state(
+                stamp_to_s(m.header.stamp),
+                m.airspeed if math.isfinite(m.airspeed) else m.groundspeed,
+                v.z,
+                m.gps_valid,
+                roll=_roll(m.pose.orientation),
+                yaw=m.yaw,
+                position=(p.x, p.y, p.z),
+                velocity=(v.x, v.y, v.z),
+            )
         )
 
     def _on_status(self, m: AutopilotStatus) -> None:
-        self.detector.on_status(stamp_to_s(m.header.stamp), m.throttle)
+        vtype = vehicle_type_for_model(m.vehicle_model)
+        fixed_wing = None if vtype is None else vtype is VehicleType.FIXED_WING
+        self._rejected(self.detector.on_status(stamp_to_s(m.header.stamp), m.throttle, fixed_wing))
+
+    def _on_setpoint(self, m: AutopilotSetpoint) -> None:
+        self._rejected(self.detector.on_setpoint(stamp_to_s(m.header.stamp), m.mode, m.yaw, m.yaw_rate, m.altitude))
+
+    def _on_neighbors(self, m: NeighborTable) -> None:
+        self._rejected(self.detector.on_neighbors(stamp_to_s(m.header.stamp), [n.age for n in m.neighbors]))
 
     def _check(self) -> None:
         for d in self.detector.check(self.get_clock().now().nanoseconds * 1e-9):
@@ -161,15 +255,35 @@ class FdiAgent(Node):
                 self.get_logger().error(f"reconfiguration '{order}': refused: {res.message}")
 
     def _diagnostics(self) -> None:
-        st = DiagnosticStatus(name=f"{self.get_namespace().strip('/')}/fdi_agent", hardware_id=self.vehicle_id)
-        active = [NAMES.get(f, str(f)) for f in self.detector.active]
-        st.level = DiagnosticStatus.ERROR if active else DiagnosticStatus.OK
-        st.message = "faults: " + ", ".join(active) if active else "no fault"
-        st.values = [
-            KeyValue(key="energy_rate_w_per_kg", value=f"{self.detector.energy_rate:.2f}"),
-            KeyValue(key="energy_residual_w_per_kg", value=f"{self.detector.energy_residual:.2f}"),
-        ]
-        arr = DiagnosticArray(status=[st])
+        now = self.get_clock().now().nanoseconds * 1e-9
+        base = f"{self.get_namespace().strip('/')}/fdi_agent"
+        statuses = []
+        for code, (residual, threshold, evaluated, unit) in self.detector.residuals(now).items():
+            name = NAMES[code]
+            st = DiagnosticStatus(name=f"{base}/{name}", hardware_id=self.vehicle_id)
+            d = self.detector.active.get(code)
+            if d is not None:
+                st.level, st.message = DiagnosticStatus.ERROR, f"{name}: {d.description}"
+            elif not evaluated:
+                st.level, st.message = DiagnosticStatus.OK, "no data yet / not monitored in this mode"
+            else:
+                st.level, st.message = DiagnosticStatus.OK, "ok"
+            st.values = [
+                KeyValue(key="residual", value=f"{residual:.4g}"),
+                KeyValue(key="threshold", value=f"{threshold:.4g}"),
+                KeyValue(key="unit", value=unit),
+                KeyValue(key="evaluated", value=str(bool(evaluated)).lower()),
+                KeyValue(key="action", value=self.actions.get(code, "none")),
+            ]
+            if code == FaultReport.FAULT_ENGINE_OUT:
+                st.values.append(KeyValue(key="energy_rate_w_per_kg", value=f"{self.detector.energy_rate:.2f}"))
+            statuses.append(st)
+        rej = DiagnosticStatus(name=f"{base}/inputs", hardware_id=self.vehicle_id)
+        rej.level = DiagnosticStatus.WARN if self.detector.rejected else DiagnosticStatus.OK
+        rej.message = self.detector.last_rejection or "every input accepted"
+        rej.values = [KeyValue(key=f"rejected_{k}", value=str(n)) for k, n in self.detector.rejected.items()]
+        statuses.append(rej)
+        arr = DiagnosticArray(status=statuses)
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 
