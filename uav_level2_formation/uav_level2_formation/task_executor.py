@@ -11,10 +11,15 @@ complete:
 | goto          | goto each route waypoint, the last one being the point     | within `arrive_radius` of the point|
 | survey_area   | goto each route waypoint (transit, then the lanes)         | the last lane point is reached     |
 | orbit_point   | goto along the route, then orbit the point                 | after `duration` s (0 = never)     |
+| localize      | goto along the route, then orbit the target's last reported| never here: level 3 ends it when the|
+|               | position at the task radius (sensors on the target)        | fused fix is good (a new plan)     |
 | escort        | follow_guidance (level 2 formation on the escorted one)    | after `duration` s (0 = never)     |
 | return        | rtl                                                        | within `arrive_radius` of home     |
 
-An empty assignment means hold. The executor is a small state machine fed
+An empty assignment means hold. A re-plan that keeps the task in progress
+first keeps its progress: the orbit / escort clock, and the route position
+(the new route is followed from the waypoint the vehicle was heading for, if
+the new route contains it; a route already flown stays flown). The executor is a small state machine fed
 with the vehicle's position and the time; `step()` returns the order to give
 (only when it changes) so the node re-issues nothing already acknowledged.
 """
@@ -25,6 +30,8 @@ import math
 from dataclasses import dataclass, field
 
 FOLLOW, GOTO, ORBIT, HOLD, RTL = "follow_guidance", "goto", "orbit", "hold", "rtl"
+ROUTED = ("goto", "survey_area", "orbit_point", "localize")  # task types flown along their planned route
+_SAME_POINT = 1.0  # m: two route points this close are the same waypoint (a re-plan resumes there)
 
 
 @dataclass(frozen=True)
@@ -66,14 +73,21 @@ class TaskExecutor:
     def assign(self, tasks: list[TaskSpec]) -> None:
         """A new assignment replaces the old one; a task already completed is skipped, and the task in
         progress, if it is again the first one (a re-plan that kept it), keeps its progress."""
-        cur = self.current
-        keep = (self.waypoint, self.started) if cur is not None else (0, None)
+        cur, wp, started = self.current, self.waypoint, self.started
         self.tasks = [t for t in tasks if t.task_id not in self.completed]
         self.index, self._last = 0, None
-        same = (
-            cur is not None and self.tasks and self.tasks[0].task_id == cur.task_id and self.tasks[0].route == cur.route
-        )
-        self.waypoint, self.started = keep if same else (0, None)
+        self.waypoint, self.started = 0, None
+        new = self.tasks[0] if self.tasks else None
+        if cur is None or new is None or new.task_id != cur.task_id or new.type != cur.type:
+            return
+        self.started = started
+        if new.route == cur.route:
+            self.waypoint = wp
+        elif wp >= len(cur.route):  # the old route was flown to its end: so is the new one
+            self.waypoint = len(new.route)
+        else:  # resume at the waypoint the vehicle was heading for, if the new route has it
+            nxt = cur.route[wp]
+            self.waypoint = next((k for k, q in enumerate(new.route) if math.dist(q[:2], nxt[:2]) <= _SAME_POINT), 0)
 
     @property
     def current(self) -> TaskSpec | None:
@@ -94,9 +108,9 @@ class TaskExecutor:
             return Order(FOLLOW)
         if t.type == "return":
             return Order(RTL)
-        if self.waypoint < len(t.route) and t.type in ("goto", "survey_area", "orbit_point"):
+        if self.waypoint < len(t.route) and t.type in ROUTED:
             return Order(GOTO, t.route[self.waypoint], t.speed, altitude=t.altitude)
-        if t.type == "orbit_point":
+        if t.type in ("orbit_point", "localize"):
             r = t.radius if t.radius > 0 else self.orbit_radius
             return Order(ORBIT, t.point, t.speed, r, t.altitude)
         if t.type == "goto":
@@ -107,7 +121,7 @@ class TaskExecutor:
         """(the order to give now if it changed, else None; task ids completed at this step)."""
         done: list[str] = []
         while (t := self.current) is not None:
-            if position is not None and t.type in ("goto", "survey_area", "orbit_point"):
+            if position is not None and t.type in ROUTED:
                 while self.waypoint < len(t.route) and _near(position, t.route[self.waypoint], self.arrive_radius):
                     self.waypoint += 1
             finished = False

@@ -7,3 +7,7 @@
     auto_approve: true  # Approve proposed plans (initial and re-plans) without the commander
     replan_on_fault: true  # Re-plan when a FaultReport requests it (vehicle lost) or clears
     position_wait: 3.0  # Wall time to wait for every vehicle's position before the first plan [s], range [0.0, 60.0]
+    readmit_delay: 10.0  # A vehicle taken out by a fault is planned in again once it stayed cleared this long [s], range [0.0, 3600.0]
+    sticky_faults: ['engine_out']  # Faults whose vehicle stays out of the plan for the rest of the mission, even if FDI later clears them
+    localize_fixes: 3  # Consecutive fused fixes within localize_sigma that localize a target, range [1, 1000]
+    localize_sources: 2  # Vehicles a fused fix must come from to count for localization, range [2, 100]

@@ -61,3 +61,46 @@ def test_a_replan_that_keeps_the_current_task_keeps_its_progress():
     ex.assign([TaskSpec("s", "survey_area", route=lanes), TaskSpec("go", "goto", point=(0.0, 0.0, 50.0))])
     order, _ = ex.step(4.0, (250.0, 0.0))
     assert ex.waypoint == 3 and order.position == lanes[3]  # not back to the start of the survey
+
+
+def test_a_replan_with_a_new_transit_leg_resumes_the_survey_at_the_lane_point_it_was_heading_for():
+    lanes = ((100.0, 0.0, 50.0), (100.0, 300.0, 50.0), (150.0, 300.0, 50.0), (150.0, 0.0, 50.0))
+    ex = TaskExecutor(arrive_radius=5.0)
+    ex.assign([TaskSpec("s", "survey_area", route=((0.0, 0.0, 50.0), *lanes))])
+    ex.step(0.0, (0.0, 0.0))
+    order, _ = ex.step(1.0, (100.0, 0.0))
+    assert order.position == lanes[1] and ex.step(2.0, (100.0, 150.0)) == (None, [])
+    # level 3 re-plans (another vehicle lost): the route now starts where this vehicle is
+    ex.assign([TaskSpec("s", "survey_area", route=((100.0, 150.0, 50.0), *lanes[1:]))])
+    order, _ = ex.step(3.0, (100.0, 151.0))
+    assert order.order == GOTO and order.position == lanes[1]  # on along the lane, not back to its start
+
+
+def test_a_replan_keeps_a_watch_orbit_that_has_started_and_its_clock():
+    route = ((0.0, 0.0, 50.0), (200.0, 0.0, 50.0))
+    ex = TaskExecutor(arrive_radius=10.0)
+    ex.assign([TaskSpec("w", "orbit_point", route=route, point=(200.0, 0.0, 50.0), radius=40.0, duration=100.0)])
+    ex.step(0.0, (0.0, 0.0))
+    assert ex.step(20.0, (200.0, 0.0))[0].order == ORBIT
+    ex.assign([TaskSpec("w", "orbit_point", route=((240.0, 0.0, 50.0), (200.0, 0.0, 50.0)), point=(200.0, 0.0, 50.0),
+                        radius=40.0, duration=100.0)])  # fmt: skip
+    order, done = ex.step(60.0, (240.0, 0.0))
+    assert order.order == ORBIT and done == []
+    assert ex.step(119.0, (160.0, 0.0)) == (None, [])
+    assert ex.step(120.5, (160.0, 0.0))[1] == ["w"]  # 100 s after the orbit began at t = 20, not after the re-plan
+
+
+def test_localize_flies_to_the_reported_position_then_orbits_it_and_never_ends_by_itself():
+    ex = TaskExecutor(arrive_radius=10.0)
+    ex.assign([
+        TaskSpec("localize_t1", "localize", route=((0.0, 0.0, 100.0), (300.0, 0.0, 100.0)), point=(300.0, 0.0, 100.0),
+                 radius=100.0, altitude=100.0, speed=15.0),
+        TaskSpec("track", "track_target", has_formation=True),
+    ])  # fmt: skip
+    order, _ = ex.step(0.0, (0.0, 0.0))
+    assert order.order == GOTO and order.position == (300.0, 0.0, 100.0)
+    order, done = ex.step(20.0, (295.0, 0.0))
+    assert order.order == ORBIT and order.radius == 100.0 and done == []
+    assert ex.step(1e5, (400.0, 0.0)) == (None, [])
+    ex.assign([TaskSpec("track", "track_target", has_formation=True)])  # level 3: localized, re-planned
+    assert ex.step(1e5 + 1, (400.0, 0.0))[0].order == FOLLOW

@@ -107,11 +107,12 @@ class FormationControlAgent(Node):
             b = self.bearings
             if b is None or now - stamp_to_s(b.header.stamp) > self.bearing_timeout:
                 return "no fresh bearings"
-            members = set(spec.members) - {self.vehicle_id}
+            listed = set(spec.members)  # no member list: every vehicle in view is in the formation
+            members = listed - {self.vehicle_id}  # empty when this vehicle is the only member: it orbits alone
             others = [
                 x
                 for x in b.bearings
-                if x.source_type == Bearing.SOURCE_VEHICLE and (not members or x.source_id in members)
+                if x.source_type == Bearing.SOURCE_VEHICLE and (not listed or x.source_id in members)
             ]
             if spec.has_center:
                 hits = [

@@ -14,10 +14,10 @@ Pure Python. The file format (every key checked, unknown keys refused)::
       - {id: hz1, kind: hazard, center: [500, 500], radius: 150, hazard_cost: 4.0}
     planning: {cell: 20.0, w_hazard: 1.0, w_turn: 0.0, margin: 150.0}   # route planner (optional)
     tasks:
-      - {id: orbit_t1, type: track_target, target: t1, members: 2,
+      - {id: orbit_t1, type: track_target, target: t1, members: 2, localize_sigma: 5.0,
          formation: {law: bearing_circular, radius: 100, rho: 2, altitude: 100, airspeed: 15}}
       - {id: survey_d1, type: survey_area, area: [[x, y], ...], altitude: 60, lane_spacing: 40,
-         required: [camera]}
+         swath: 50, required: [camera]}
       - {id: watch_p1, type: orbit_point, point: [x, y], radius: 60, altitude: 80, duration: 300}
       - {id: go1, type: goto, point: [x, y], altitude: 50}
       - {id: esc1, type: escort, vehicle: uav2, duration: 120}
@@ -26,6 +26,15 @@ Pure Python. The file format (every key checked, unknown keys refused)::
 Task types (Task.msg TYPE_*): track_target is a team task (a formation flown
 by `members` vehicles, 0 = every capable one); the others are single-vehicle
 tasks allocated by auction (core/planner.py).
+
+Localize, then track: a track_target task with ``localize_sigma`` > 0 starts
+with a derived finite task ``localize_<target>`` (:func:`localize_task_id`):
+its members fly to the target's last reported position (the mission's
+``position``) and orbit it there until the knowledge fusion's triangulated
+track of the target is better than ``localize_sigma`` (1-sigma, m); then level
+3 re-plans and the formation flies about the fused estimate. A survey's
+``swath`` is the width of ground its sensor sees (m, default the lane spacing):
+what coverage is measured with.
 """
 
 from __future__ import annotations
@@ -118,6 +127,13 @@ class TaskRequest:
     lane_spacing: float = 40.0  # m (survey)
     required: frozenset[str] = frozenset()
     priority: float = 0.0
+    localize_sigma: float = 0.0  # m, track_target: 1-sigma fused-track accuracy required before the orbit (0 = none)
+    swath: float = math.nan  # m, survey_area: sensor footprint width (NaN = lane_spacing)
+
+    @property
+    def sensor_swath(self) -> float:
+        """Survey sensor footprint width, m (the lane spacing unless the mission gives one)."""
+        return self.swath if math.isfinite(self.swath) else self.lane_spacing
 
 
 @dataclass(frozen=True)
@@ -233,8 +249,9 @@ def _task(t: Reader, target_ids: set[str], vehicle_ids: set[str]) -> TaskRequest
         if target not in target_ids:
             raise t.error("target", f"unknown target {target!r} (mission targets: {sorted(target_ids)})")
         req = TaskRequest(
-            tid, ttype, target, _formation(t.section("formation")), members=t.int("members", 0, min=0), **common
-        )
+            tid, ttype, target, _formation(t.section("formation")), members=t.int("members", 0, min=0),
+            localize_sigma=t.float("localize_sigma", 0.0, min=0.0, unit="m"), **common,
+        )  # fmt: skip
     elif ttype == "survey_area":
         req = TaskRequest(
             tid, ttype,
@@ -242,6 +259,7 @@ def _task(t: Reader, target_ids: set[str], vehicle_ids: set[str]) -> TaskRequest
             altitude=t.float("altitude", min=1.0, unit="m"),
             speed=t.float("speed", math.nan, min=0.1, unit="m/s") if t.has("speed") else math.nan,
             lane_spacing=t.float("lane_spacing", 40.0, min=1.0, unit="m"),
+            swath=t.float("swath", math.nan, min=1.0, unit="m") if t.has("swath") else math.nan,
             **common,
         )  # fmt: skip
     elif ttype in ("orbit_point", "goto"):
@@ -297,6 +315,11 @@ def load_mission(file: str | Path) -> Mission:
     ids = [t.id for t in tasks]
     if len(set(ids)) != len(ids):
         raise root.error("tasks", f"duplicate task ids in {ids}")
+    derived = {localize_task_id(t.target) for t in tasks if needs_localization(t)}
+    if derived & set(ids):
+        raise root.error(
+            "tasks", f"task id(s) {sorted(derived & set(ids))} are reserved for the localization of a tracked target"
+        )
     root.done()
     return Mission(
         mid, str(file), desc, tuple(vehicles), tuple(targets), tuple(tasks),
@@ -304,17 +327,50 @@ def load_mission(file: str | Path) -> Mission:
     )  # fmt: skip
 
 
-def formation_plan(mission: Mission, task: TaskRequest, members: tuple[str, ...]) -> FormationPlan:
-    """The bearing-circular formation of a track_target task flown by `members`."""
+def localize_task_id(target_id: str) -> str:
+    """Id of the derived task that localizes a target before its track_target formation starts."""
+    return f"localize_{target_id}"
+
+
+def needs_localization(task: TaskRequest) -> bool:
+    return task.type == "track_target" and task.localize_sigma > 0
+
+
+def finite_task_ids(mission: Mission) -> list[str]:
+    """Tasks that end (the mission is complete when all of them are): surveys, gotos, timed orbits and
+    escorts, and the localization of every target a track_target task must localize first. Formations and
+    standing tasks (duration 0) go on until the mission is replaced."""
+    out = []
+    for t in mission.tasks:
+        if needs_localization(t):
+            out.append(localize_task_id(t.target))
+        if t.type in ("survey_area", "goto") or (t.type in ("orbit_point", "escort") and t.duration > 0):
+            out.append(t.id)
+    return list(dict.fromkeys(out))
+
+
+def formation_plan(
+    mission: Mission,
+    task: TaskRequest,
+    members: tuple[str, ...],
+    center: tuple[float, float] | None = None,
+) -> FormationPlan:
+    """The bearing-circular formation of a track_target task flown by `members`.
+
+    `center`: the target's current (x, y) estimate (fused track), m ENU; default the mission's position.
+    """
     f = task.formation
     if f is None:
         raise ValueError(f"task {task.id!r} ({task.type}) has no formation")
+    z = mission.target(task.target).position
+    if center is not None:
+        z = (float(center[0]), float(center[1]), z[2])
     return FormationPlan(
         law=f.law,
         formation_id=f"{mission.id}/{task.id}",
         members=members,
         target_id=task.target,
-        center=mission.target(task.target).position,
+        center=z,
         k=gain_for_radius(f.airspeed, f.radius),
         rho=f.rho,
         omega_max=G * math.tan(math.radians(f.max_bank_deg)) / f.airspeed,
@@ -338,7 +394,10 @@ __all__ = [
     "VehicleInfo",
     "VehicleTask",
     "ZoneSpec",
+    "finite_task_ids",
     "formation_plan",
     "load_mission",
+    "localize_task_id",
+    "needs_localization",
     "plan_formation_task",
 ]

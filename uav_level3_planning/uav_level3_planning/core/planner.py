@@ -22,6 +22,14 @@ and the team's current state into a :class:`Plan`:
    buildings blocked, minimum turn radius) and string-pulled; without any
    zone the leg is the straight line. Auction bids use the same leg lengths.
 
+5. **Localize, then track**: a track_target task with ``localize_sigma``
+   whose ``localize_<target>`` task is not completed gives its members that
+   task first (type ``localize``: fly to the target's last reported position
+   and orbit it at the formation radius, until level 3 has a fused fix good
+   enough and re-plans); the formation follows in the same assignment. Once
+   localized, the formation (and the routes to it) use the target's estimate
+   from ``estimates``.
+
 Vehicles that must return (an FDI action) get a ``return`` task and nothing
 else; lost vehicles get nothing. Every task no vehicle can take is listed in
 ``Plan.unassigned`` with the reason.
@@ -40,7 +48,15 @@ from uav_level3_planning.core import astar as A
 from uav_level3_planning.core.auction import Task as AuctionTask
 from uav_level3_planning.core.auction import Vehicle as AuctionVehicle
 from uav_level3_planning.core.auction import sequential_auction
-from uav_level3_planning.core.mission import TEAM_TASK_TYPES, FormationPlan, Mission, TaskRequest, formation_plan
+from uav_level3_planning.core.mission import (
+    TEAM_TASK_TYPES,
+    FormationPlan,
+    Mission,
+    TaskRequest,
+    formation_plan,
+    localize_task_id,
+    needs_localization,
+)
 
 Point = tuple[float, float]
 
@@ -233,6 +249,7 @@ def plan_mission(
     completed: Iterable[str] = (),
     previous: Plan | None = None,
     homes: Mapping[str, Point] | None = None,
+    estimates: Mapping[str, Point] | None = None,
 ) -> Plan:
     """Plan (or re-plan) the mission for the vehicles that are available.
 
@@ -245,6 +262,7 @@ def plan_mission(
         completed: task ids already done (not planned again).
         previous: the plan in force: formation members and single-task routes are kept where still valid.
         homes: home (x, y) per vehicle (default: the mission's, else the current position).
+        estimates: current (x, y) estimate of targets (fused tracks), m ENU; default the mission's positions.
     """
     done = set(completed)
     ret = [v for v in mission.vehicles if v in set(returning)]
@@ -264,7 +282,13 @@ def plan_mission(
     singles = [t for t in mission.tasks if t.type not in TEAM_TASK_TYPES and t.type != "return" and t.id not in done]
     patterns = {t.id: lawnmower(t.area, t.lane_spacing) for t in singles if t.type == "survey_area"}
     locs = {t.id: _location(t, pos) for t in singles}
-    centres = [mission.target(t.target).position[:2] for t in mission.tasks if t.type in TEAM_TASK_TYPES]
+    est = {k: (float(v[0]), float(v[1])) for k, v in (estimates or {}).items()}
+
+    def target_xy(target_id: str) -> Point:
+        return est.get(target_id) or tuple(mission.target(target_id).position[:2])
+
+    centres = [target_xy(t.target) for t in mission.tasks if t.type in TEAM_TASK_TYPES]
+    centres += [mission.target(t.target).position[:2] for t in mission.tasks if needs_localization(t)]
     rmap = RouteMap(
         mission,
         [*pos.values(), *homes.values(), *locs.values(), *centres, *(p for pat in patterns.values() for p in pat)],
@@ -288,7 +312,7 @@ def plan_mission(
         for v, ts in previous.assignments.items():
             for pt in ts:
                 prev_owner.setdefault(pt.task.id, set()).add(v)
-    where = {t.id: mission.target(t.target).position[:2] for t in team}
+    where = {t.id: target_xy(t.target) for t in team}
     where.update({t.id: locs[t.id] for t in standing})
     rows = [(t, k) for t in team if t.members > 0 for k in range(t.members)] + [(t, 0) for t in standing]
     rows.sort(key=lambda r: (-r[0].priority, r[0].type not in TEAM_TASK_TYPES, r[1]))
@@ -323,9 +347,23 @@ def plan_mission(
         if len(got) < want:
             unassigned.append((task.id, f"only {len(got)} of {want} formation members available (flying with them)"))
         members_of[task.id] = got
-        fp = formation_plan(mission, task, got)
+        fp = formation_plan(mission, task, got, center=est.get(task.target))
+        lid = localize_task_id(task.target)
+        search = None
+        if needs_localization(task) and lid not in done:
+            f = task.formation
+            p0 = tuple(float(c) for c in mission.target(task.target).position[:2])
+            search = TaskRequest(
+                lid, "localize", task.target, point=p0, radius=f.radius, altitude=f.altitude, speed=f.airspeed,
+                required=task.required, priority=task.priority,
+            )  # fmt: skip
         for v in got:
-            assignments[v].append(PlannedTask(task, rmap.leg(pos[v], where[task.id])[1], formation=fp))
+            here = pos[v]
+            if search is not None:
+                leg = rmap.leg(here, search.point)[1]
+                assignments[v].append(PlannedTask(search, leg))
+                here = search.point
+            assignments[v].append(PlannedTask(task, rmap.leg(here, where[task.id])[1], formation=fp))
     placed = {p.task.id for ts in assignments.values() for p in ts}
     for t in standing:
         if t.id not in placed:

@@ -11,7 +11,14 @@ Subscribes  /<id>/state (positions for bids and routes), /<id>/mission/status
             (progress; completed tasks are not planned again), /<id>/fdi/faults
             (a fault whose report requests a re-plan takes the vehicle out: its
             tasks are re-auctioned among the others; when it clears, the vehicle
-            is planned in again)
+            is planned in again once it has stayed cleared `readmit_delay` s;
+            never for a fault of `sticky_faults`, e.g. an engine out),
+            /team/tracks (knowledge fusion: a target to localize is localized
+            after `localize_fixes` good fixes, which completes its localize task
+            and re-plans the formation about it)
+Mission completion: when every finite task (core/mission.finite_task_ids) is
+            completed the plan is published as COMPLETED (and an ExecuteMission
+            goal, if one runs, succeeds)
 
 The planning itself is core/planner.py (task library, auction, A*).
 """
@@ -26,13 +33,33 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 
+from uav_level1_vehicle.convert import stamp_to_s
 from uav_level3_planning import names
-from uav_level3_planning.core.mission import ConfigError, Mission, TaskRequest, load_mission
+from uav_level3_planning.core.localization import LocalizationMonitor
+from uav_level3_planning.core.mission import (
+    ConfigError,
+    Mission,
+    TaskRequest,
+    finite_task_ids,
+    load_mission,
+    localize_task_id,
+    needs_localization,
+)
 from uav_level3_planning.core.planner import Plan, PlannedTask, plan_mission
+from uav_level3_planning.core.readmission import FaultLedger
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import AgentConfigError, run_agent
 from uav_team_msgs.action import ExecuteMission
-from uav_team_msgs.msg import FaultReport, FormationSpec, Task, TaskAssignment, TaskStatus, TeamPlan, VehicleState
+from uav_team_msgs.msg import (
+    FaultReport,
+    FormationSpec,
+    Task,
+    TaskAssignment,
+    TaskStatus,
+    TeamPlan,
+    TrackArray,
+    VehicleState,
+)
 from uav_team_msgs.srv import ApprovePlan, SubmitMission
 
 PARAMS = (
@@ -40,6 +67,21 @@ PARAMS = (
     Param("auto_approve", True, "Approve proposed plans (initial and re-plans) without the commander"),
     Param("replan_on_fault", True, "Re-plan when a FaultReport requests it (vehicle lost) or clears"),
     Param("position_wait", 3.0, "Wall time to wait for every vehicle's position before the first plan", "s", 0.0, 60.0),
+    Param(
+        "readmit_delay",
+        10.0,
+        "A vehicle taken out by a fault is planned in again once it stayed cleared this long",
+        "s",
+        0.0,
+        3600.0,
+    ),  # fmt: skip
+    Param(
+        "sticky_faults",
+        ["engine_out"],
+        "Faults whose vehicle stays out of the plan for the rest of the mission, even if FDI later clears them",
+    ),  # fmt: skip
+    Param("localize_fixes", 3, "Consecutive fused fixes within localize_sigma that localize a target", "", 1, 1000),
+    Param("localize_sources", 2, "Vehicles a fused fix must come from to count for localization", "", 2, 100),
 )
 
 FAULT_NAMES = {
@@ -60,13 +102,17 @@ def _pt(x: float, y: float, z: float = 0.0):
     return Point(x=float(x), y=float(y), z=float(z))
 
 
-def task_msg(pt: PlannedTask) -> Task:
-    """One planned task as the Task message local mission planning executes."""
+def task_msg(pt: PlannedTask, cruise: float = math.nan) -> Task:
+    """One planned task as the Task message local mission planning executes.
+
+    `cruise`: the vehicle's planning speed (m/s), flown when the task gives none, so that the vehicle
+    flies at the speed its bids and route durations assumed.
+    """
     r = pt.task
     t = Task(task_id=r.id, type=r.type, target_id=r.target, priority=float(r.priority))
     t.required_capabilities = sorted(r.required)
     t.altitude = float(r.altitude)
-    t.speed = float(r.speed)
+    t.speed = float(r.speed if math.isfinite(r.speed) else cruise)
     t.duration = float(r.duration)
     t.radius = float(r.radius)
     alt = r.altitude if math.isfinite(r.altitude) else 0.0
@@ -96,6 +142,11 @@ class MissionPlanningAgent(Node):
         self.auto_approve = p["auto_approve"]
         self.replan_on_fault = p["replan_on_fault"]
         self.position_wait = p["position_wait"]
+        self.localize_fixes = p["localize_fixes"]
+        self.localize_sources = p["localize_sources"]
+        self.localizer = LocalizationMonitor({})
+        self.estimates: dict[str, tuple[float, float]] = {}  # localized targets: latest fused (x, y)
+        self.mission_complete = False
         self._planned = True
         self.mission: Mission | None = None
         self.revision = 0
@@ -104,8 +155,15 @@ class MissionPlanningAgent(Node):
         self.in_force: Plan | None = None  # the approved plan being flown
         self.status: dict[str, TaskStatus] = {}
         self.positions: dict[str, tuple[float, float]] = {}
-        self.lost: dict[str, str] = {}  # vehicle -> why it is out of the plan
-        self.returning: set[str] = set()
+        sticky = frozenset(f for f in p["sticky_faults"] if f)
+        unknown = sticky - set(FAULT_NAMES.values())
+        if unknown:
+            raise AgentConfigError(
+                f"parameter sticky_faults: unknown fault(s) {sorted(unknown)} (known: {', '.join(FAULT_NAMES.values())})"
+            )
+        self.ledger = FaultLedger(p["readmit_delay"], sticky)  # vehicles out of the plan, and when they may come back
+        self.lost = self.ledger.lost  # vehicle -> why it is out of the plan
+        self.returning = self.ledger.returning
         self.completed: set[str] = set()
         self._subs: list = []
         self.pub_task: dict = {}
@@ -113,6 +171,7 @@ class MissionPlanningAgent(Node):
         self.pub_plan = self.create_publisher(TeamPlan, names.TEAM_PLAN, names.LATCHED_QOS)
         self.create_service(ApprovePlan, names.APPROVE_PLAN_SRV, self._on_approve)
         self.create_service(SubmitMission, names.SUBMIT_MISSION_SRV, self._on_submit)
+        self.create_subscription(TrackArray, names.TEAM_TRACKS, self._on_tracks, names.COMMAND_QOS)
         self.homes: dict[str, tuple[float, float]] = {}  # first position seen: where an abort sends the vehicle
         self._goal = None  # the ExecuteMission goal being run
         self._goal_done: Future | None = None
@@ -135,10 +194,15 @@ class MissionPlanningAgent(Node):
             self.destroy_subscription(s)
         self._subs.clear()
         self.mission = mission
-        self.lost.clear()
-        self.returning.clear()
+        self.ledger.clear()
         self.completed.clear()
         self.in_force = None
+        self.estimates.clear()
+        self.mission_complete = False
+        self.localizer = LocalizationMonitor(
+            {t.target: t.localize_sigma for t in mission.tasks if needs_localization(t)},
+            fixes=self.localize_fixes, min_sources=self.localize_sources,
+        )  # fmt: skip
         for v in mission.vehicles:
             if v not in self.pub_task:
                 self.pub_task[v] = self.create_publisher(
@@ -199,7 +263,7 @@ class MissionPlanningAgent(Node):
         available = [v for v in m.vehicles if v not in self.lost]
         core = plan_mission(
             m, self.positions, available=available, returning=self.returning, completed=self.completed,
-            previous=self.in_force,
+            previous=self.in_force, estimates=self.estimates,
         )  # fmt: skip
         self.revision += 1
         plan = TeamPlan(
@@ -209,7 +273,7 @@ class MissionPlanningAgent(Node):
         plan.header.stamp = self.get_clock().now().to_msg()
         for v in m.vehicles:
             a = TaskAssignment(plan_id=plan.plan_id, plan_revision=plan.revision, vehicle_id=v)
-            a.tasks = [task_msg(pt) for pt in core.assignments.get(v, ())]
+            a.tasks = [task_msg(pt, m.info(v).speed) for pt in core.assignments.get(v, ())]
             a.header.stamp = plan.header.stamp
             plan.assignments.append(a)
         self.plan, self.core_plan = plan, core
@@ -275,13 +339,28 @@ class MissionPlanningAgent(Node):
         return await self._goal_done
 
     def _finite_tasks(self) -> list[str]:
-        return [
-            t.id
-            for t in self.mission.tasks
-            if t.type in ("survey_area", "goto") or (t.duration > 0 and t.type != "return")
-        ]
+        return finite_task_ids(self.mission)
+
+    def _check_complete(self) -> None:
+        """Publish the plan as COMPLETED once every finite task is done (with or without an ExecuteMission goal)."""
+        if self.mission is None or self.plan is None or self.mission_complete:
+            return
+        finite = self._finite_tasks()
+        if not finite or any(t not in self.completed for t in finite):
+            return
+        if self.plan.state not in (TeamPlan.STATE_APPROVED, TeamPlan.STATE_EXECUTING):
+            return
+        self.mission_complete = True
+        self.plan.state = TeamPlan.STATE_COMPLETED
+        self.plan.header.stamp = self.get_clock().now().to_msg()
+        self.pub_plan.publish(self.plan)
+        self.get_logger().info(
+            f"mission {self.mission.id} complete: all {len(finite)} tasks completed ({', '.join(finite)})"
+        )
 
     def _progress(self) -> None:
+        self._readmit()
+        self._check_complete()
         gh = self._goal
         if gh is None or self._goal_done is None:
             return
@@ -292,9 +371,7 @@ class MissionPlanningAgent(Node):
             self._abort("aborted by the commander")
             gh.canceled()
             res.success, res.message = False, "aborted: every vehicle returns"
-        elif finite and len(done) == len(finite):
-            self.plan.state = TeamPlan.STATE_COMPLETED
-            self.pub_plan.publish(self.plan)
+        elif self.mission_complete:
             gh.succeed()
             res.success, res.message = True, f"all {len(finite)} tasks completed"
         else:
@@ -335,20 +412,49 @@ class MissionPlanningAgent(Node):
         if old is None or old.state != msg.state or old.task_id != msg.task_id:
             self.get_logger().info(f"{msg.vehicle_id}: task '{msg.task_id}' state {msg.state} ({msg.current_order})")
 
+    def _on_tracks(self, msg: TrackArray) -> None:
+        if self.mission is None or self.plan is None:
+            return
+        t = stamp_to_s(msg.header.stamp)
+        for tr in msg.tracks:
+            p = tr.position
+            c = tr.position_covariance
+            if tr.track_id in self.estimates and math.isfinite(p.x) and math.isfinite(p.y):
+                self.estimates[tr.track_id] = (p.x, p.y)
+            fix = self.localizer.update(tr.track_id, t, (p.x, p.y), [[c[0], c[1]], [c[3], c[4]]], len(tr.sources))
+            if fix is None:
+                continue
+            self.estimates[fix.target_id] = fix.position
+            self.completed.add(localize_task_id(fix.target_id))
+            self._propose(
+                f"{fix.target_id} localized at ({fix.position[0]:.0f}, {fix.position[1]:.0f}) m, "
+                f"1-sigma {fix.sigma:.1f} m from {len(tr.sources)} vehicles"
+            )
+
     def _on_fault(self, msg: FaultReport) -> None:
         v = msg.vehicle_id
         if self.mission is None or v not in self.mission.vehicles or not self.replan_on_fault:
             return
         name = FAULT_NAMES.get(msg.fault, f"fault {msg.fault}")
-        if msg.active and msg.replan_requested and v not in self.lost:
-            if msg.action == FaultReport.ACTION_RETURN:
-                self.returning.add(v)
-            self.lost[v] = name
-            self._propose(f"{name} {v}")
-        elif not msg.active and self.lost.get(v) == name:
-            del self.lost[v]
-            self.returning.discard(v)
-            self._propose(f"{name} cleared {v}")
+        if msg.active and msg.replan_requested:
+            if self.ledger.detected(v, name, returning=msg.action == FaultReport.ACTION_RETURN):
+                self._propose(f"{name} {v}")
+        elif not msg.active:
+            if self.ledger.cleared(v, name, self._now()):
+                self._propose(f"{name} cleared {v}")
+            elif self.lost.get(v) == name and name in self.ledger.sticky:
+                self.get_logger().info(f"{name} of {v} reported cleared: {v} stays out ({name} is a sticky fault)")
+            elif self.lost.get(v) == name:
+                self.get_logger().info(
+                    f"{name} of {v} cleared: {v} is planned in again if it stays cleared for {self.ledger.delay:g} s"
+                )
+
+    def _readmit(self) -> None:
+        for v in self.ledger.due(self._now()):
+            self._propose(f"fault cleared {v} (for {self.ledger.delay:g} s)")
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
 
 def main(args=None) -> int:
