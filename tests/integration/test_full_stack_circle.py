@@ -34,6 +34,9 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     sim_time = ("-p", "use_sim_time:=true")
     truth = probe.subscribe(TrackArray, SIM_GROUND_TRUTH, SENSOR_QOS)
     alarms = [probe.subscribe(FaultReport, vehicle_topic(v, FDI_FAULTS), EVENT_QOS) for v in ids]
+    # The team network (as scripts/start_team.sh runs it): without it no vehicle hears the others, the neighbour
+    # tables stay empty and the separation filter sees only what the 150 m detector shows.
+    launcher.run("uav_sim_bridge", "network_emulator", *sim_time, "-p", f"vehicles:=[{vehicles}]", name="network")
     launcher.run(
         "uav_level1_vehicle",
         "level1_stack",
