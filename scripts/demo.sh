@@ -38,7 +38,9 @@ if [ "$FLIGHT" = circle5 ]; then
 else  # every level-3 agent (knowledge fusion localizes the target), and a recording for the analysis
   SCENARIO="$ROOT/uav_sim_bridge/scenarios/recon5.yaml"
   MISSION="$ROOT/uav_level3_planning/missions/recon5.yaml"
-  EXTRA=(--level3-stack --mcap "$RUN/run.mcap" --bearing-sigma 2.0)  # 2 deg bearing noise, as in the seeds
+  # (--bearing-sigma 2.0 adds the seeds' bearing noise: localization then takes 10-30 s, and in one of four
+  # runs the fused fix never reached localize_sigma: not yet the default)
+  EXTRA=(--level3-stack --mcap "$RUN/run.mcap")
 fi
 export ROS_LOG_DIR="$RUN/logs/ros"
 # A private DDS domain on this machine only, so the demo and other ROS traffic never mix.

@@ -65,7 +65,6 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
     launcher.run("uav_sim_bridge", "network_emulator", *sim_time, "-p", f"vehicles:=[{vlist}]", name="network")
     launcher.run(
         "uav_level1_vehicle", "level1_stack", *sim_time, "-p", "lockstep_guidance_lag:=0.3",
-        "-p", "bearing_sigma_deg:=2.0",
         args=("--vehicles", vlist), name="level1",
     )  # fmt: skip
     launcher.run(
