@@ -12,6 +12,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from uav_sim_bridge.models.turbulence import MAX_SIGMA_W
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
 #: Vehicle models the simulator can fly: 6-DOF JSBSim (zagi_mav fixed wing, f450 multirotor) and the
@@ -82,6 +83,8 @@ class Scenario:
     description: str = ""
     events: tuple[FaultEvent, ...] = ()
     extra: dict = field(default_factory=dict)
+    #: m/s, sigma_w of the low-altitude Dryden turbulence (MIL-F-8785C; models.turbulence); 0 = none
+    turbulence: float = 0.0
 
     def vehicle_ids(self) -> list[str]:
         return [v.id for v in self.vehicles]
@@ -127,6 +130,7 @@ def load_scenario(file: str | Path) -> Scenario:
     seed = root.int("seed", 0, min=0)
     duration = root.float("duration", min=0.0, unit="s")
     wind = root.vector("wind", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+    turbulence = root.float("turbulence", 0.0, min=0.0, max=MAX_SIGMA_W, unit="m/s (sigma_w of the vertical gust)")
 
     ids: set[str] = set()
     vehicles = []
@@ -182,6 +186,7 @@ def load_scenario(file: str | Path) -> Scenario:
         wind=wind,
         description=description,
         events=tuple(sorted(events, key=lambda ev: ev.t)),
+        turbulence=turbulence,
     )
 
 

@@ -12,9 +12,16 @@ Determinism: a run is a pure function of the scenario (its seed included), the
 parameters and the sequence of calls (setpoints, commands, faults, wind) made
 at each step. Nothing reads a wall clock; every random stream is seeded from the
 scenario seed and the vehicle id (crc32, not the per-process hash()) - the GPS
-noise, and JSBSim's own generator (``simulation/randomseed``: turbulence, noisy
-sensors of an aircraft file); the
+noise, the turbulence gusts (`models.turbulence`) and JSBSim's own generator
+(``simulation/randomseed``: noisy sensors of an aircraft file); the
 vehicles are stepped in the order they were added (dicts keep insertion order).
+
+Wind: the steady wind (`set_wind`, the scenario's ``wind``) plus, when the
+turbulence intensity (sigma_w, m/s; the scenario's ``turbulence``) is non-zero,
+a Dryden gust per vehicle drawn at every physics step from the vehicle's
+airspeed, height and heading at the start of the step, and held over it
+(`SimVehicle.set_gust`: JSBSim's gust properties for the 6-DOF models, added to
+the wind of the kinematic ones; the chain has no wind).
 The scenario's scheduled events start at the exact step of their time
 (`start_due_events`). Two simulators built and driven alike give bit-identical
 states (tests/unit/uav_sim_bridge/test_lockstep_determinism.py).
@@ -36,6 +43,7 @@ from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircra
 from uav_sim_bridge.models.kinematic_vehicles import Chain4Vehicle, PointMassVehicle, UnicycleVehicle
 from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorCommand, MultirotorVehicle
 from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, ModeAutopilot, Setpoint
+from uav_sim_bridge.models.turbulence import DrydenGusts, check_intensity
 from uav_sim_bridge.models.types import AircraftState, Envelope, HeadingAltSpeedCommand
 from uav_sim_bridge.scenario import SCHEDULED_FAULTS, VEHICLE_MODELS, Scenario, VehicleSpec
 
@@ -55,6 +63,8 @@ class SimVehicle(Protocol):
     def set_command(self, cmd: HeadingAltSpeedCommand) -> None: ...
 
     def set_wind(self, wind_enu: tuple[float, float, float]) -> None: ...
+
+    def set_gust(self, gust_enu: tuple[float, float, float]) -> None: ...
 
     def step(self) -> None: ...
 
@@ -82,6 +92,9 @@ class Periodic:
             return True
         return False
 
+
+#: Models without wind (and so without turbulence): seed 001's chain (see Chain4Vehicle).
+NO_WIND_MODELS = ("chain4",)
 
 #: Faults the simulator injects (FaultReport names, lowercase). engine_out and
 #: surface_stuck act on the 6-DOF fixed wing's actuators; heartbeat_loss silences
@@ -132,6 +145,9 @@ class TeamSimulator:
         self.gps_params = (gps or GpsParams()).validate()
         self.k = 0
         self.wind = np.array(scenario.wind, dtype=float)
+        self.turbulence = check_intensity(scenario.turbulence)  # sigma_w, m/s
+        self.gusts: dict[str, DrydenGusts] = {}  # one generator per vehicle that has wind
+        self._gusting = False  # gusts were applied at the last step (to zero them when turbulence stops)
         self.vehicles: dict[str, SimVehicle] = {}
         self.autopilots: dict[str, ModeAutopilot] = {}  # the setpoint modes flown on each vehicle
         self.gps: dict[str, GpsReceiver] = {}
@@ -165,6 +181,8 @@ class TeamSimulator:
         self.models[v.id] = v.model
         # One noise stream per vehicle, from the scenario seed and the id: the same run gives the same fixes.
         self.gps[v.id] = GpsReceiver(self.gps_params, seed=(self.scenario.seed, zlib.crc32(v.id.encode())))
+        if v.model not in NO_WIND_MODELS:  # its own gust stream, from (seed, crc32(id), models.turbulence.STREAM)
+            self.gusts[v.id] = DrydenGusts(self.scenario.seed, v.id, self.turbulence)
 
     def vehicle_seed(self, vehicle_id: str) -> int:
         """The seed of a vehicle's random streams: scenario seed and id (crc32: stable across processes, unlike hash())."""
@@ -205,15 +223,24 @@ class TeamSimulator:
             raise ValueError(f"no vehicle {vehicle_id!r} (vehicles: {', '.join(self.vehicles) or 'none'})")
         for d in (self.vehicles, self.autopilots, self.gps, self.models):
             del d[vehicle_id]
+        self.gusts.pop(vehicle_id, None)
 
-    def set_wind(self, wind_enu: tuple[float, float, float]) -> None:
-        """Steady wind (air-mass velocity, ENU m/s) for every vehicle."""
+    def set_wind(self, wind_enu: tuple[float, float, float], turbulence: float | None = None) -> None:
+        """Steady wind (air-mass velocity, ENU m/s) for every vehicle, and the turbulence intensity.
+
+        ``turbulence`` is sigma_w (m/s) of the low-altitude Dryden model (`models.turbulence`),
+        0 = none; None keeps the current one. Raises ValueError (and changes nothing) for bad values.
+        """
         w = np.array(wind_enu, dtype=float)
         if w.shape != (3,) or not np.all(np.isfinite(w)):
             raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind_enu!r}")
+        sigma = self.turbulence if turbulence is None else check_intensity(turbulence)
         self.wind = w
         for v in self.vehicles.values():
             v.set_wind(tuple(w))
+        self.turbulence = sigma
+        for g in self.gusts.values():
+            g.set_intensity(sigma)
 
     def inject_fault(self, vehicle_id: str, fault: str, magnitude: float = 0.0, duration: float = 0.0) -> InjectedFault:
         """Start a fault now; it acts from the next physics step. Raises ValueError for bad requests."""
@@ -288,10 +315,21 @@ class TeamSimulator:
     def step(self) -> list[InjectedFault]:
         """Advance one physics step; returns the faults that ended at this step."""
         guide = self._guidance.due(self.k)
+        if self.turbulence > 0.0 or self._gusting:
+            self._apply_gusts()
         for ap in self.autopilots.values():
             ap.step(guide)
         self.k += 1
         return self._expire_faults() if self.faults else []
+
+    def _apply_gusts(self) -> None:
+        """Draw this step's gust of every vehicle with wind from its state now; zero them once turbulence stops."""
+        dt = 1.0 / self.physics_rate
+        for vid, g in self.gusts.items():
+            s = self.autopilots[vid].state()
+            gust = g.step(s.airspeed, float(s.position[2]), float(s.rpy[2]), dt)
+            self.vehicles[vid].set_gust(tuple(gust))
+        self._gusting = self.turbulence > 0.0
 
     def states(self) -> dict[str, AircraftState]:
         return {vid: ap.state() for vid, ap in self.autopilots.items()}

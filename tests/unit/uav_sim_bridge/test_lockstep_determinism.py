@@ -9,7 +9,9 @@ events after each step, GPS fixes at 10 Hz). Every state array of every step is
 compared with np.array_equal: twice in this process, and once more in a fresh
 interpreter with another PYTHONHASHSEED (no dependence on str hashing, set
 order or process-wide JSBSim state). A different seed must change the noisy
-part (the GPS fixes), so the comparison can fail.
+part (the GPS fixes), so the comparison can fail. The same team again in
+Dryden turbulence (sigma_w = TURBULENCE): bit-identical too, in this process and
+in the fresh one, and then a different seed changes the trajectories as well.
 """
 
 from __future__ import annotations
@@ -36,10 +38,11 @@ from uav_sim_bridge.sim_core import Periodic, TeamSimulator
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 PHYSICS_RATE, CONTROL_RATE, GPS_RATE = 120.0, 20.0, 10.0
 DURATION = 8.0  # s of simulated time
+TURBULENCE = 1.5  # m/s, sigma_w of the turbulent variant (MIL-F-8785C "moderate")
 NAN3 = (math.nan, math.nan, math.nan)
 
 
-def team_scenario(seed: int) -> Scenario:
+def team_scenario(seed: int, turbulence: float = 0.0) -> Scenario:
     vehicles = (
         VehicleSpec("fw", "zagi_mav", (0.0, 0.0, 100.0), 0.0, 15.0),
         VehicleSpec("mr", "f450", (200.0, 0.0, 0.0), math.pi / 2, 0.0),
@@ -54,7 +57,10 @@ def team_scenario(seed: int) -> Scenario:
         FaultEvent(5.0, "uni", "gps_loss", 0.0, 1.0),
     )
     target = TargetSpec("t1", (0.0, 0.0, 0.0), (1.0, 0.5, 0.0))
-    return Scenario("determinism", "<test>", ORIGIN, seed, DURATION, vehicles, (target,), (3.0, -1.0, 0.0), "", events)
+    wind = (3.0, -1.0, 0.0)
+    return Scenario(
+        "determinism", "<test>", ORIGIN, seed, DURATION, vehicles, (target,), wind, "", events, turbulence=turbulence
+    )
 
 
 def control(vid: str, t: float) -> Setpoint:
@@ -72,9 +78,9 @@ def control(vid: str, t: float) -> Setpoint:
     return Setpoint(MODE_VELOCITY, velocity=(2.0, 1.0, 0.5) if t < 3.0 else (-1.0, 2.0, 0.0))
 
 
-def run(seed: int = 7) -> dict[str, np.ndarray]:
+def run(seed: int = 7, turbulence: float = 0.0) -> dict[str, np.ndarray]:
     """Step the team through DURATION s; every state, command and fix of every step as arrays."""
-    sim = TeamSimulator(team_scenario(seed), PHYSICS_RATE)
+    sim = TeamSimulator(team_scenario(seed, turbulence), PHYSICS_RATE)
     tick, gps = Periodic(CONTROL_RATE, PHYSICS_RATE), Periodic(GPS_RATE, PHYSICS_RATE)
     tick.due(0)  # as sim_bridge: ticks are answered from t = 1/lockstep_rate on
     rows: dict[str, list] = {k: [] for k in ("t", "state", "throttle", "gps_t", "gps", "faults")}
@@ -108,6 +114,11 @@ def reference() -> dict[str, np.ndarray]:
     return run()
 
 
+@pytest.fixture(scope="module")
+def turbulent() -> dict[str, np.ndarray]:
+    return run(turbulence=TURBULENCE)
+
+
 def assert_bit_identical(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None:
     assert a.keys() == b.keys()
     for k in a:
@@ -131,8 +142,8 @@ def test_two_runs_of_the_same_scenario_and_seed_are_bit_identical(reference):
     assert_bit_identical(reference, run())
 
 
-def test_a_fresh_process_with_another_hash_seed_gives_the_same_bits(reference, tmp_path):
-    out = tmp_path / "run.npz"
+def test_a_fresh_process_with_another_hash_seed_gives_the_same_bits(reference, turbulent, tmp_path):
+    out, out_turbulent = tmp_path / "run.npz", tmp_path / "turbulent.npz"
     here = Path(__file__).resolve().parent
     repo = here.parents[2]
     path = [str(here), str(repo / "uav_sim_bridge"), str(repo / "uav_team_msgs")]
@@ -141,11 +152,14 @@ def test_a_fresh_process_with_another_hash_seed_gives_the_same_bits(reference, t
         f"sys.path[:0] = {path!r}\n"
         "import test_lockstep_determinism as t\n"
         f"np.savez({str(out)!r}, **t.run())\n"
+        f"np.savez({str(out_turbulent)!r}, **t.run(turbulence=t.TURBULENCE))\n"
     )
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=300)
     with np.load(out) as z:
         assert_bit_identical(reference, {k: z[k] for k in z.files})
+    with np.load(out_turbulent) as z:
+        assert_bit_identical(turbulent, {k: z[k] for k in z.files})
 
 
 def test_another_seed_changes_the_noise_and_nothing_else(reference):
@@ -154,6 +168,21 @@ def test_another_seed_changes_the_noise_and_nothing_else(reference):
     assert np.nanmax(np.abs(reference["gps"][..., 3:] - other["gps"][..., 3:])) > 0.5  # m: a different noise draw
     # No stochastic physics in this scenario (steady wind, no turbulence): the truth is seed-independent.
     assert np.array_equal(reference["state"], other["state"])
+
+
+def test_turbulent_runs_are_bit_identical_and_the_gusts_move_every_vehicle_with_wind(reference, turbulent):
+    assert_bit_identical(turbulent, run(turbulence=TURBULENCE))
+    s, calm = turbulent["state"], reference["state"]
+    assert np.all(np.isfinite(s))
+    moved = [float(np.abs(s[:, i, :6] - calm[:, i, :6]).max()) for i in range(5)]  # position, velocity
+    assert all(m > 0.05 for m in moved[:4]), moved  # fw, mr, uni, pm fly in the gusts
+    assert moved[4] == 0.0, moved  # the chain has no wind, hence no turbulence
+
+
+def test_another_seed_in_turbulence_changes_the_trajectories(turbulent):
+    other = run(seed=8, turbulence=TURBULENCE)
+    diff = [float(np.abs(turbulent["state"][:, i, :3] - other["state"][:, i, :3]).max()) for i in range(4)]
+    assert all(d > 0.01 for d in diff), diff  # m: other gusts, other paths
 
 
 def test_jsbsim_random_generators_are_seeded_from_the_scenario_seed():

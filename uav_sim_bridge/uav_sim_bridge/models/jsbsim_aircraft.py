@@ -71,6 +71,28 @@ def default_models_dir() -> Path:
         return src
 
 
+#: JSBSim's user gust (local NED, ft/s), added to the steady wind in ``atmosphere/total-wind-*``.
+GUST_PROPERTIES = ("atmosphere/gust-north-fps", "atmosphere/gust-east-fps", "atmosphere/gust-down-fps")
+
+
+def write_gust(f: jsbsim.FGFDMExec, gust_enu: Sequence[float]) -> None:
+    """Write a turbulence gust (ENU, m/s) into JSBSim's gust properties.
+
+    Not JSBSim's own turbulence (``atmosphere/turb-type`` 3/4, left off): JSBSim 1.3 computes its
+    MIL-F-8785C intensities from the altitude above *sea level*, so at the scenarios' origin
+    (488 m) it uses the medium/high-altitude table instead of the low-altitude model we define
+    (uav_sim_bridge README, "Wind and turbulence"); `models.turbulence` makes the gusts instead.
+    """
+    g = frames.enu_to_ned(np.asarray(gust_enu, dtype=float))
+    for name, x in zip(GUST_PROPERTIES, g, strict=True):
+        f[name] = float(x) * frames.M_TO_FT
+
+
+def read_gust(f: jsbsim.FGFDMExec) -> np.ndarray:
+    """JSBSim's current gust properties, ENU, m/s."""
+    return frames.ned_to_enu(np.array([f[name] for name in GUST_PROPERTIES]) / frames.M_TO_FT)
+
+
 @dataclass(frozen=True)
 class TrimPoint:
     """Wings-level, constant-altitude trim found by :meth:`JSBSimAircraft.trim`.
@@ -362,6 +384,18 @@ class JSBSimAircraft:
         """Current steady wind (air-mass velocity), ENU, m/s."""
         return jsbsim_io.read_wind(self._fdm)
 
+    def set_gust(self, gust_enu: Sequence[float]) -> None:
+        """Turbulence gust on top of the steady wind, ENU, m/s (JSBSim's ``atmosphere/gust-*-fps``).
+
+        JSBSim adds it to the steady wind (``atmosphere/total-wind-*``) from the next step
+        on; the cached state stays valid (JSBSim's air data change only when it steps).
+        """
+        write_gust(self._fdm, gust_enu)
+
+    def gust(self) -> np.ndarray:
+        """Current gust (``atmosphere/gust-*-fps``), ENU, m/s."""
+        return read_gust(self._fdm)
+
     def state(self) -> AircraftState:
         """Current state in REP 103/105 frames (see :class:`AircraftState`).
 
@@ -489,6 +523,10 @@ class FixedWingVehicle:
     def set_wind(self, wind_enu: Sequence[float]) -> None:
         """Steady wind (air-mass velocity, ENU, m/s)."""
         self._aircraft.set_wind(wind_enu)
+
+    def set_gust(self, gust_enu: Sequence[float]) -> None:
+        """Turbulence gust on top of the steady wind (ENU, m/s; `models.turbulence`)."""
+        self._aircraft.set_gust(gust_enu)
 
     @property
     def throttle(self) -> float:

@@ -11,6 +11,12 @@ interface the simulator uses for every vehicle: `set_command(HeadingAltSpeedComm
 the seed assumes: turn rate = feed-forward + k_psi * heading error, clipped to
 the bank-limited rate g*tan(bank)/V; airspeed follows the command at once;
 altitude follows it (or the commanded climb rate) at a bounded climb rate.
+
+Wind: the air mass moves at the steady wind plus the turbulence gust
+(`set_wind`, `set_gust`; the simulator draws the gusts from `models.turbulence`).
+The unicycle drifts with it (ground velocity = air velocity + wind + gust, its
+airspeed is the commanded one); the point mass feels it through the drag of the
+air-relative velocity. The chain has neither.
 """
 
 from __future__ import annotations
@@ -54,7 +60,9 @@ class _KinematicVehicle:
         self.origin = origin
         self.dt = float(dt)
         self._pos = np.array(position, dtype=float)
-        self._wind = np.array(wind_enu, dtype=float)
+        self._steady = np.array(wind_enu, dtype=float)
+        self._gust = np.zeros(3)
+        self._wind = self._steady + self._gust  # the air-mass velocity the models fly in
         self._t = 0.0
 
     @property
@@ -66,7 +74,14 @@ class _KinematicVehicle:
         return float("nan")  # no engine in a kinematic model
 
     def set_wind(self, wind_enu: tuple[float, float, float]) -> None:
-        self._wind = np.array(wind_enu, dtype=float)
+        """Steady wind (air-mass velocity, ENU, m/s)."""
+        self._steady = np.array(wind_enu, dtype=float)
+        self._wind = self._steady + self._gust
+
+    def set_gust(self, gust_enu: tuple[float, float, float]) -> None:
+        """Turbulence gust added to the steady wind (ENU, m/s; `models.turbulence`), held until changed."""
+        self._gust = np.array(gust_enu, dtype=float)
+        self._wind = self._steady + self._gust
 
     def _geodetic(self) -> tuple[float, float, float]:
         return frames.enu_to_geodetic(*(float(x) for x in self._pos), self.origin)
@@ -408,6 +423,9 @@ class Chain4Vehicle(HoverKinematicVehicle):
 
     def set_wind(self, wind_enu: tuple[float, float, float]) -> None:
         """Ignored: the chain has no aerodynamics (see the class doc)."""
+
+    def set_gust(self, gust_enu: tuple[float, float, float]) -> None:
+        """Ignored, as the wind: no turbulence on the chain."""
 
     def _advance(self, v_ref: np.ndarray, a_ff: np.ndarray) -> None:
         p, x = self.gains.pole, self._x

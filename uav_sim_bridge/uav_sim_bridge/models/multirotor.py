@@ -88,7 +88,7 @@ import numpy as np
 
 from uav_sim_bridge import frames
 from uav_sim_bridge.models import jsbsim_io
-from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN, DEFAULT_PHYSICS_DT
+from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN, DEFAULT_PHYSICS_DT, read_gust, write_gust
 from uav_sim_bridge.models.types import AircraftState, Envelope, HeadingAltSpeedCommand
 
 PathLike = str | Path
@@ -1123,6 +1123,14 @@ class JSBSimMultirotor:
         """Current steady wind (air-mass velocity), ENU, m/s."""
         return jsbsim_io.read_wind(self._fdm)
 
+    def set_gust(self, gust_enu: Sequence[float]) -> None:
+        """Turbulence gust on top of the steady wind, ENU, m/s (JSBSim's ``atmosphere/gust-*-fps``)."""
+        write_gust(self._fdm, gust_enu)
+
+    def gust(self) -> np.ndarray:
+        """Current gust (``atmosphere/gust-*-fps``), ENU, m/s."""
+        return read_gust(self._fdm)
+
     def attitude(self) -> tuple[np.ndarray, np.ndarray]:
         """Fast path for the inner loops: REP 103 ``rpy`` and FLU body rates."""
         f = self._fdm
@@ -1259,6 +1267,10 @@ class MultirotorVehicle:
     def set_wind(self, wind_enu: Sequence[float]) -> None:
         """Steady wind (air-mass velocity, ENU, m/s)."""
         self._aircraft.set_wind(wind_enu)
+
+    def set_gust(self, gust_enu: Sequence[float]) -> None:
+        """Turbulence gust on top of the steady wind (ENU, m/s; `models.turbulence`)."""
+        self._aircraft.set_gust(gust_enu)
 
     @property
     def throttle(self) -> float:

@@ -300,14 +300,18 @@ class SimBridge(Node):
     def _on_set_wind(self, req: SetWind.Request, res: SetWind.Response) -> SetWind.Response:
         w = (req.wind.x, req.wind.y, req.wind.z)
         try:
-            if req.turbulence != 0.0:
-                raise ValueError("turbulence is not modelled yet; set 0")
-            self.sim.set_wind(w)
+            self.sim.set_wind(w, turbulence=req.turbulence)  # the request sets both; turbulence 0 = none
         except ValueError as exc:
             res.success, res.message = False, f"wind refused: {exc}"
             self.get_logger().warn(res.message)
             return res
-        res.success, res.message = True, f"wind set to ({w[0]:g}, {w[1]:g}, {w[2]:g}) m/s ENU at t={self.sim.t:.2f} s"
+        res.success, res.message = (
+            True,
+            (
+                f"wind set to ({w[0]:g}, {w[1]:g}, {w[2]:g}) m/s ENU, turbulence sigma_w {self.sim.turbulence:g} m/s"
+                f" at t={self.sim.t:.2f} s"
+            ),
+        )
         self.get_logger().info(res.message)
         return res
 
