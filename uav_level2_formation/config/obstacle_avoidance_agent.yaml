@@ -3,8 +3,16 @@
 # Use: ros2 run uav_level2_formation obstacle_avoidance_agent --ros-args --params-file <this file>
 /**:
   ros__parameters:
+    method: "predictive"  # Safety filter: predictive or blend
     safety_radius: 40.0  # Keep other vehicles outside this distance [m], range [0.1, 10000.0]
-    lookahead: 8.0  # Horizon for predicted closest approach; 0 = react only inside the radius [s], range [0.0, 120.0]
+    obstacle_clearance: 10.0  # Keep obstacles this far outside their radius (predictive) [m], range [0.0, 1000.0]
+    horizon: 15.0  # Prediction horizon (predictive) [s], range [1.0, 120.0]
+    margin: 10.0  # Predicted clearance the safe command must keep (predictive) [m], range [0.0, 1000.0]
+    turn_delay: 0.8  # Own turn-rate dead time, the vehicle's (predictive) [s], range [0.0, 10.0]
+    turn_tau: 1.2  # Own turn-rate time constant after the delay (predictive) [s], range [0.05, 20.0]
+    n_candidates: 9  # Candidate turn rates over +/- the limit, odd (predictive), range [3, 101]
+    right_bias: 0.05  # Preference for right turns, fraction of the limit (predictive), range [0.0, 1.0]
+    lookahead: 8.0  # Horizon for predicted closest approach; 0 = react only inside the radius (blend) [s], range [0.0, 120.0]
     max_bank_deg: 30.0  # Bank limit that sets the avoidance turn rate [deg], range [1.0, 80.0]
     detection_timeout: 1.0  # Detections older than this are ignored [s], range [0.01, 60.0]
     neighbor_timeout: 1.0  # Neighbour-table entries older than this are ignored [s], range [0.01, 60.0]

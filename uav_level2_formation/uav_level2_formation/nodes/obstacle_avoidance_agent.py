@@ -1,13 +1,27 @@
 """obstacle_avoidance_agent: safety filter between formation control and vehicle control.
 
+    ros2 run uav_level2_formation obstacle_avoidance_agent --ros-args -r __ns:=/uav1 -p use_sim_time:=true
+
 Subscribes  formation/command (GuidanceCommand), state (VehicleState),
             comm/neighbors (NeighborTable: the team vehicles' own reports,
             not limited by the detector's range), sensing/detections
             (DetectionArray: other vehicles the detector sees; a vehicle in
-            both counts once, by its own report)
+            both counts once, by its own report), local/situation
+            (LocalSituation: the confirmed tracks of local situation
+            awareness; obstacles and unknown objects are kept at their
+            radius + `obstacle_clearance`)
 Publishes   guidance/command (GuidanceCommand): the formation command unchanged
-            while every neighbour is clear, else a turn away from the most
-            threatening one (modified=true, reason says who and why)
+            while the predicted airspace is clear, else the safe command
+            (modified=true, reason says who and why)
+
+Filter (`method`): "predictive" (default, avoidance/predictive.py): the
+constant turn rate closest to the formation's that keeps every vehicle
+`safety_radius` + `margin` away over `horizon`, predicting the own turn with
+the vehicle's delay and lag and every other object at its current speed and
+turn rate (estimated here from its successive velocities); "blend"
+(avoidance/separation.py): the straight-line closest-approach blend, kept for
+comparison. Heading-rate commands only; other modes are forwarded, with a
+warning.
 """
 
 from __future__ import annotations
@@ -19,17 +33,34 @@ from rclpy.node import Node
 
 from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_velocity
 from uav_level2_formation import names
+from uav_level2_formation.avoidance.predictive import PredictiveConfig, TurnRateEstimator, filter_turn_rate
 from uav_level2_formation.avoidance.separation import filter_heading_rate
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, NeighborTable, VehicleState
+from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, LocalSituation, NeighborTable, VehicleState
 
 G = 9.80665
+METHODS = ("predictive", "blend")
+_P = PredictiveConfig()
+OBSTACLE_CLASSES = (Detection.CLASS_OBSTACLE, Detection.CLASS_UNKNOWN)
 
 PARAMS = (
+    Param("method", "predictive", f"Safety filter: {' or '.join(METHODS)}"),
     Param("safety_radius", 40.0, "Keep other vehicles outside this distance", "m", 0.1, 10000.0),
+    Param("obstacle_clearance", 10.0, "Keep obstacles this far outside their radius (predictive)", "m", 0.0, 1000.0),
+    Param("horizon", _P.horizon, "Prediction horizon (predictive)", "s", 1.0, 120.0),
+    Param("margin", _P.margin, "Predicted clearance the safe command must keep (predictive)", "m", 0.0, 1000.0),
+    Param("turn_delay", _P.delay, "Own turn-rate dead time, the vehicle's (predictive)", "s", 0.0, 10.0),
+    Param("turn_tau", _P.tau, "Own turn-rate time constant after the delay (predictive)", "s", 0.05, 20.0),
+    Param("n_candidates", _P.n_candidates, "Candidate turn rates over +/- the limit, odd (predictive)", "", 3, 101),
+    Param("right_bias", _P.right_bias, "Preference for right turns, fraction of the limit (predictive)", "", 0.0, 1.0),
     Param(
-        "lookahead", 8.0, "Horizon for predicted closest approach; 0 = react only inside the radius", "s", 0.0, 120.0
+        "lookahead",
+        8.0,
+        "Horizon for predicted closest approach; 0 = react only inside the radius (blend)",
+        "s",
+        0.0,
+        120.0,
     ),
     Param("max_bank_deg", 30.0, "Bank limit that sets the avoidance turn rate", "deg", 1.0, 80.0),
     Param("detection_timeout", 1.0, "Detections older than this are ignored", "s", 0.01, 60.0),
@@ -47,6 +78,22 @@ class ObstacleAvoidanceAgent(Node):
         self.tan_bank = math.tan(math.radians(p["max_bank_deg"]))
         self.detection_timeout = p["detection_timeout"]
         self.neighbor_timeout = p["neighbor_timeout"]
+        self.method = p["method"]
+        if self.method not in METHODS:
+            raise ValueError(f"parameter 'method': expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if p["n_candidates"] % 2 == 0:
+            raise ValueError(f"parameter 'n_candidates': expected an odd number, got {p['n_candidates']}")
+        self.config = PredictiveConfig(
+            horizon=p["horizon"],
+            margin=p["margin"],
+            delay=p["turn_delay"],
+            tau=p["turn_tau"],
+            n_candidates=p["n_candidates"],
+            right_bias=p["right_bias"],
+        ).validate()
+        self.obstacle_clearance = p["obstacle_clearance"]
+        self.rates = TurnRateEstimator()
+        self.situation: LocalSituation | None = None
         self.state: VehicleState | None = None
         self.detections: DetectionArray | None = None
         self.neighbor_table: NeighborTable | None = None
@@ -57,20 +104,49 @@ class ObstacleAvoidanceAgent(Node):
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(DetectionArray, names.DETECTIONS, self._on_detections, names.SENSOR_QOS)
         self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbor_table, names.SENSOR_QOS)
+        self.create_subscription(LocalSituation, names.LOCAL_SITUATION, self._on_situation, names.COMMAND_QOS)
+        self.get_logger().info(
+            f"{self.method} separation filter: safety radius {self.safety_radius:g} m, obstacles at their radius "
+            f"+ {self.obstacle_clearance:g} m"
+            + (
+                f", horizon {self.config.horizon:g} s, margin {self.config.margin:g} m"
+                if self.method == "predictive"
+                else ""
+            )
+        )
 
     def _on_state(self, msg: VehicleState) -> None:
         if state_is_finite(msg):
             self.state = msg
+            self.rates.update("", stamp_to_s(msg.header.stamp), msg.twist.linear.x, msg.twist.linear.y)
+
+    def _on_situation(self, msg: LocalSituation) -> None:
+        self.situation = msg
 
     def _on_detections(self, msg: DetectionArray) -> None:
         self.detections = msg
+        t = stamp_to_s(msg.header.stamp)
+        for x in msg.detections:
+            if x.object_class == Detection.CLASS_VEHICLE and x.object_id:
+                self.rates.update("d:" + x.object_id, t, x.velocity.x, x.velocity.y)
 
     def _on_neighbor_table(self, msg: NeighborTable) -> None:
         self.neighbor_table = msg
+        t_tab = stamp_to_s(msg.header.stamp)
+        for n in msg.neighbors:  # the sample time of each entry: a re-published entry is not a new sample
+            self.rates.update("v:" + n.vehicle_id, t_tab - n.age, n.velocity.x, n.velocity.y)
+        self.rates.forget({"", *("v:" + n.vehicle_id for n in msg.neighbors)} | self._detected_keys())
 
-    def _neighbors(self, now: float) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        """Other vehicles at `now`: the team's own reports first, then what the detector sees of the rest."""
-        pos, vel, ids = [], [], []
+    def _detected_keys(self) -> set[str]:
+        d = self.detections
+        return set() if d is None else {"d:" + x.object_id for x in d.detections if x.object_id}
+
+    def _neighbors(self, now: float) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
+        """Other vehicles at `now`: the team's own reports first, then what the detector sees of the rest.
+
+        Returns positions (M, 3), velocities (M, 3), ids and the turn-rate keys of `self.rates`.
+        """
+        pos, vel, ids, keys = [], [], [], []
         table = self.neighbor_table
         if table is not None:
             t_tab = stamp_to_s(table.header.stamp)
@@ -84,9 +160,10 @@ class ObstacleAvoidanceAgent(Node):
                     pos.append(p)
                     vel.append(v)
                     ids.append(n.vehicle_id)
+                    keys.append("v:" + n.vehicle_id)
         d = self.detections
         if d is None or now - stamp_to_s(d.header.stamp) > self.detection_timeout:
-            return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids
+            return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids, keys
         dt = now - stamp_to_s(d.header.stamp)
         team = set(ids)
         for x in d.detections:
@@ -99,7 +176,28 @@ class ObstacleAvoidanceAgent(Node):
                 pos.append(p)
                 vel.append(v)
                 ids.append(x.object_id)
-        return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids
+                keys.append("d:" + x.object_id)
+        return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids, keys
+
+    def _obstacles(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+        """Confirmed obstacle / unknown tracks of local situation awareness at `now`: positions, velocities, radii, ids."""
+        sit = self.situation
+        if sit is None or now - stamp_to_s(sit.header.stamp) > self.detection_timeout:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), []
+        dt = now - stamp_to_s(sit.header.stamp)
+        pos, vel, rad, ids = [], [], [], []
+        for tr in sit.tracks:
+            if tr.object_class not in OBSTACLE_CLASSES:
+                continue
+            v = np.array([tr.velocity.x, tr.velocity.y, tr.velocity.z])
+            v = np.where(np.isfinite(v), v, 0.0)
+            p = np.array([tr.position.x, tr.position.y, tr.position.z]) + v * dt
+            if np.all(np.isfinite(p)) and math.isfinite(tr.radius):
+                pos.append(p)
+                vel.append(v)
+                rad.append(max(tr.radius, 0.0))
+                ids.append(tr.track_id)
+        return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), np.array(rad), ids
 
     def _on_command(self, cmd: GuidanceCommand) -> None:
         out = cmd
@@ -111,20 +209,36 @@ class ObstacleAvoidanceAgent(Node):
         elif self.state is not None and math.isfinite(cmd.heading_rate):
             s = self.state
             now = self.get_clock().now().nanoseconds * 1e-9
-            pos, vel, ids = self._neighbors(now)
+            pos, vel, ids, keys = self._neighbors(now)
             speed = s.airspeed if math.isfinite(s.airspeed) else s.groundspeed
             omega_max = G * self.tan_bank / max(speed, 1.0)
-            omega, why = filter_heading_rate(
-                state_position(s),
-                state_velocity(s),
-                s.yaw,
-                cmd.heading_rate,
-                pos,
-                vel,
-                self.safety_radius,
-                omega_max,
-                lookahead=self.lookahead,
-            )
+            if self.method == "predictive":
+                opos, ovel, orad, oids = self._obstacles(now)
+                omega, why = filter_turn_rate(
+                    state_position(s),
+                    state_velocity(s),
+                    self.rates.rate(""),
+                    cmd.heading_rate,
+                    omega_max,
+                    np.vstack([pos, opos]),
+                    np.vstack([vel, ovel]),
+                    np.array([self.rates.rate(k) for k in keys] + [0.0] * len(oids)),
+                    np.concatenate([np.full(len(ids), self.safety_radius), orad + self.obstacle_clearance]),
+                    self.config,
+                )
+                ids = ids + oids
+            else:
+                omega, why = filter_heading_rate(
+                    state_position(s),
+                    state_velocity(s),
+                    s.yaw,
+                    cmd.heading_rate,
+                    pos,
+                    vel,
+                    self.safety_radius,
+                    omega_max,
+                    lookahead=self.lookahead,
+                )
             if why is not None:
                 self.interventions += 1
                 out = GuidanceCommand()
@@ -133,15 +247,24 @@ class ObstacleAvoidanceAgent(Node):
                 out.altitude, out.airspeed, out.law = cmd.altitude, cmd.airspeed, cmd.law
                 out.heading_rate = float(omega)
                 out.modified = True
-                out.reason = (
-                    f"{why.reason}: {ids[why.neighbor_index]} at {why.distance:.1f} m, "
-                    f"predicted miss {why.miss_distance:.1f} m in {max(why.time_to_cpa, 0.0):.1f} s"
-                )
+                out.reason = self._reason(why, ids)
                 self.get_logger().info(
                     f"intervention #{self.interventions}: {out.reason}; omega {cmd.heading_rate:+.3f} -> {omega:+.3f} rad/s",
                     throttle_duration_sec=1.0,
                 )
         self.pub.publish(out)
+
+    @staticmethod
+    def _reason(why, ids: list[str]) -> str:
+        if hasattr(why, "neighbor_index"):  # the blend
+            return (
+                f"{why.reason}: {ids[why.neighbor_index]} at {why.distance:.1f} m, "
+                f"predicted miss {why.miss_distance:.1f} m in {max(why.time_to_cpa, 0.0):.1f} s"
+            )
+        return (
+            f"{why.reason}: {ids[why.threat_index]} at {why.distance:.1f} m; formation command's clearance "
+            f"{why.nominal_clearance:+.1f} m in {why.nominal_time:.1f} s, the safe command's {why.clearance:+.1f} m"
+        )
 
 
 def main(args=None) -> int:
