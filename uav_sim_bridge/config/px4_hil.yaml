@@ -8,6 +8,9 @@
     port: 4560  # TCP base port; the simulator listens on port + instance, range [1024, 65000]
     instance: 0  # PX4 SITL instance (px4 -i N) this simulator serves, range [0, 255]
     bind_address: "127.0.0.1"  # Address to listen on (0.0.0.0: PX4 on another machine)
+    serial_device: ""  # Serial port of a flight controller in HITL (e.g. /dev/ttyACM0); empty = TCP (PX4 SITL)
+    baud: 921600  # Baud rate of serial_device (USB CDC ignores it; a UART needs it), range [9600, 2000000]
+    serial_lockstep: false  # Serial link: honour the lockstep flag of HIL_ACTUATOR_CONTROLS (off: free-running, as HITL needs)
     origin_lat: 47.397742  # Latitude of the map origin (PX4 SITL home by default) [deg], range [-90.0, 90.0]
     origin_lon: 8.545594  # Longitude of the map origin [deg], range [-180.0, 180.0]
     origin_alt: 488.0  # Height of the map origin and the ground [m], range [-500.0, 10000.0]

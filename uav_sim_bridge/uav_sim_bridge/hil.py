@@ -28,8 +28,9 @@ first IMU interval is the nominal one); PX4 sets its own clock from HIL_SENSOR.t
 Lockstep (``HilSession``): until the autopilot's first actuator message the simulator free-runs
 (PX4 boots on the sensor time it receives); from an actuator message with the lockstep flag on,
 the physics steps exactly once per actuator message received, in order, and the sensor messages of
-the new state go out. An autopilot that does not set the flag (HITL, a PX4 built without the
-lockstep scheduler) gets a free-running simulator that applies its newest controls. The node
+the new state go out. An autopilot that does not set the flag (a PX4 built without the lockstep
+scheduler), or any autopilot with ``HilConfig.lockstep_flag`` off (HITL: a flight controller runs on
+its own clock), gets a free-running simulator that applies its newest controls. The node
 (``nodes/px4_hil.py``) decides the wall-clock pacing.
 
 Sensor models: ground truth plus white Gaussian noise (``SensorNoise``); no bias, scale-factor,
@@ -187,6 +188,10 @@ class HilConfig:
         airspeed_sensor: Send differential pressure (a pitot: fixed wing).
         satellites: HIL_GPS.satellites_visible.
         system_id, component_id: Source of the simulator's messages.
+        lockstep_flag: Honour the lockstep bit of HIL_ACTUATOR_CONTROLS.flags (PX4 SITL sets it when
+            built with the lockstep scheduler). False: free-running whatever the flags say - PX4's
+            own HIL_ACTUATOR_CONTROLS stream (a flight controller in HITL) fills ``flags`` with a
+            bitmask of its motor outputs, so bit 0 only says MAIN1 is a motor.
     """
 
     dt_us: int = DEFAULT_DT_US
@@ -200,6 +205,7 @@ class HilConfig:
     satellites: int = 10
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_USER1
+    lockstep_flag: bool = True
 
     def validate(self) -> HilConfig:
         if not (isinstance(self.dt_us, int) and 100 <= self.dt_us <= 100_000):
@@ -492,6 +498,7 @@ class HilSession:
         self.queue: deque[ActuatorControls] = deque()
         self.sent = {"HIL_SENSOR": 0, "HIL_GPS": 0, "HIL_STATE_QUATERNION": 0}
         self.received = {"HIL_ACTUATOR_CONTROLS": 0, "HEARTBEAT": 0, "bad": 0}
+        self.bad_reason = ""  # why the last unreadable frame was (pymavlink's BAD_DATA reason)
         self._mag = RateSchedule(self.cfg.mag_rate)
         self._baro = RateSchedule(self.cfg.baro_rate)
         self._gps = RateSchedule(self.cfg.gps_rate)
@@ -529,12 +536,13 @@ class HilSession:
             if kind == "HIL_ACTUATOR_CONTROLS":
                 self.received[kind] += 1
                 ac = ActuatorControls.from_message(m)
-                if ac.lockstep != self.lockstep:
+                lockstep = ac.lockstep and self.cfg.lockstep_flag
+                if lockstep != self.lockstep:
                     self._log.append(
-                        f"lockstep {'on' if ac.lockstep else 'off'} (autopilot time {ac.time_usec} us, "
+                        f"lockstep {'on' if lockstep else 'off'} (autopilot time {ac.time_usec} us, "
                         f"simulator time {self.time_usec} us)"
                     )
-                self.lockstep = ac.lockstep
+                self.lockstep = lockstep
                 self.queue.append(ac)
             elif kind == "HEARTBEAT":
                 self.received[kind] += 1
@@ -542,6 +550,7 @@ class HilSession:
                 replies.append(self._command_long(m))
             elif kind == "BAD_DATA":
                 self.received["bad"] += 1
+                self.bad_reason = str(getattr(m, "reason", "") or "unreadable bytes")
         return replies
 
     def _command_long(self, m) -> bytes:

@@ -2,20 +2,30 @@
 
     ros2 run uav_sim_bridge px4_hil --ros-args -p model:=f450 -p instance:=0   # then: make px4_sitl none_iris
 
+    ros2 run uav_sim_bridge px4_hil --ros-args -p serial_device:=/dev/ttyACM0 -p baud:=921600   # HITL (SYS_HITL=1)
+
 Serves PX4's simulator MAVLink interface on TCP ``port + instance`` (PX4's simulator_mavlink
-connects to 4560 + its instance): HIL_SENSOR every physics step, HIL_GPS, HIL_STATE_QUATERNION
-out, HIL_ACTUATOR_CONTROLS in; lockstep on the actuator messages (one physics step per message)
-once PX4 sets their lockstep flag, free-running before that. Protocol, sensor models and frames:
-uav_sim_bridge/hil.py; how to point PX4 at it: docs/hil.md. The vehicle is flown only by the
-autopilot's outputs: no baseline autopilot, no ROS setpoints.
+connects to 4560 + its instance, px4-rc.simulator; not 4560 + 10 * instance) or, with
+``serial_device``, on a serial port (a flight controller's USB port in HITL, as jMAVSim's ``-d
+/dev/ttyACM0 -b 921600``): HIL_SENSOR every physics step, HIL_GPS, HIL_STATE_QUATERNION out,
+HIL_ACTUATOR_CONTROLS in. Over TCP: lockstep on the actuator messages (one physics step per
+message) once PX4 sets their lockstep flag, free-running before that. Over serial: free-running
+at real time on the newest outputs (a flight controller runs on its own clock, and PX4's HITL
+stream uses the flag's bit as "MAIN1 is a motor"), unless ``serial_lockstep`` is set (a peer that
+does lockstep over the serial line: then exactly as over TCP). Protocol, sensor models and frames:
+uav_sim_bridge/hil.py; the links: uav_sim_bridge/hil_link.py; how to point PX4 at it:
+docs/hil.md. The vehicle is flown only by the autopilot's outputs: no baseline autopilot, no ROS
+setpoints.
 
 Publishes   /clock (rosgraph_msgs/Clock: the simulated time, = HIL time_usec) if `publish_clock`
             /<id>/sim/truth_odom (nav_msgs/Odometry, best effort, ground truth: pose ENU map, twist in
             <id>/base_link FLU, stamped with the simulated time). Not /<id>/sim/odom: with PX4 in the loop
             that topic is PX4's estimate, published by mavlink_bridge.
 
-While no autopilot is connected the physics waits (simulated time stands still); a new
-connection goes on from the current state and time. While the lockstep waits on the autopilot,
+While no autopilot is connected (serial: the device cannot be opened, or failed) the physics
+waits (simulated time stands still); a new connection (serial: the device re-opened, retried
+after 1 s doubling to 8 s) goes on from the current state and time. Bytes that are not MAVLink
+(noise on the line, a wrong baud rate) are skipped and reported in the log every 5 s. While the lockstep waits on the autopilot,
 the current /clock and odometry are re-published every 0.5 s of wall time (late joiners).
 """
 
@@ -26,6 +36,7 @@ import select
 import socket
 import sys
 import time
+from typing import Protocol
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -45,6 +56,7 @@ from uav_sim_bridge.hil import (
     RateSchedule,
     SensorNoise,
 )
+from uav_sim_bridge.hil_link import LinkLost, SerialHilLink, TcpHilLink, output_bytes_per_second, serial_url
 from uav_sim_bridge.models.hil_vehicles import HIL_MODELS, make_hil_vehicle
 from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN
 from uav_sim_bridge.models.types import AircraftState
@@ -57,6 +69,17 @@ PARAMS = (
     Param("port", DEFAULT_PORT, "TCP base port; the simulator listens on port + instance", "", 1024, 65000),
     Param("instance", 0, "PX4 SITL instance (px4 -i N) this simulator serves", "", 0, 255),
     Param("bind_address", "127.0.0.1", "Address to listen on (0.0.0.0: PX4 on another machine)"),
+    Param(
+        "serial_device",
+        "",
+        "Serial port of a flight controller in HITL (e.g. /dev/ttyACM0); empty = TCP (PX4 SITL)",
+    ),
+    Param("baud", 921600, "Baud rate of serial_device (USB CDC ignores it; a UART needs it)", "", 9600, 2000000),
+    Param(
+        "serial_lockstep",
+        False,
+        "Serial link: honour the lockstep flag of HIL_ACTUATOR_CONTROLS (off: free-running, as HITL needs)",
+    ),
     Param("origin_lat", DEFAULT_ORIGIN[0], "Latitude of the map origin (PX4 SITL home by default)", "deg", -90.0, 90.0),
     Param("origin_lon", DEFAULT_ORIGIN[1], "Longitude of the map origin", "deg", -180.0, 180.0),
     Param("origin_alt", DEFAULT_ORIGIN[2], "Height of the map origin and the ground", "m", -500.0, 10000.0),
@@ -129,6 +152,13 @@ class WallPace:
         self.next = base + self.period
 
 
+class _Link(Protocol):  # hil_link.TcpHilLink, hil_link.SerialHilLink
+    def fileno(self) -> int: ...
+    def read(self) -> bytes: ...
+    def write(self, data: bytes) -> None: ...
+    def poll(self, now: float) -> None: ...
+
+
 def _spin(ex: SingleThreadedExecutor) -> None:
     """Serve ROS callbacks without blocking; a shutdown racing the call ends the loop, not the process."""
     try:
@@ -175,7 +205,9 @@ class Px4Hil(Node):
             magnetic_field=MagneticField(p["mag_declination_deg"], p["mag_inclination_deg"], p["mag_intensity"]),
             airspeed_sensor=self.vehicle.airspeed_sensor,
             system_id=min(255, 1 + p["instance"]),
+            lockstep_flag=not p["serial_device"] or p["serial_lockstep"],
         )
+        self.serial = serial_url(p["serial_device"], p["baud"]) if p["serial_device"] else None
         self.session = HilSession(self.vehicle, cfg, seed=p["seed"])
         self.port = p["port"] + p["instance"]
         self.pub_odom = self.create_publisher(
@@ -188,6 +220,7 @@ class Px4Hil(Node):
         self._odom.header.frame_id = "map"
         self._odom.child_frame_id = f"{self.vid}/base_link"
         self._last_publish = 0.0  # wall time, s
+        self._trouble_reported = (0, 0, 0.0)  # (unreadable frames, dropped bytes, wall time) at the last report
 
     # -- outputs -------------------------------------------------------------------
     def _publish(self, force: bool = False) -> None:
@@ -213,6 +246,12 @@ class Px4Hil(Node):
 
     # -- the loop ------------------------------------------------------------------
     def run(self, ex: SingleThreadedExecutor) -> None:
+        if self.serial is not None:
+            self._run_serial(ex)
+        else:
+            self._run_tcp(ex)
+
+    def _run_tcp(self, ex: SingleThreadedExecutor) -> None:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
@@ -232,57 +271,107 @@ class Px4Hil(Node):
                     continue
                 conn, peer = srv.accept()
                 self.get_logger().info(f"autopilot connected from {peer[0]}:{peer[1]} at t={self.session.time_usec} us")
+                link = TcpHilLink(conn, peer)
                 try:
-                    self._serve(conn, ex)
+                    self._serve(link, ex)
                 finally:
-                    conn.close()
-                s = self.session
-                self.get_logger().info(
-                    f"autopilot link closed at t={s.time_usec} us: sent {s.sent}, received {s.received}; "
-                    "physics paused until the next connection"
-                )
+                    link.close()
+                self._closed("the next connection")
         finally:
             srv.close()
 
-    def _serve(self, conn: socket.socket, ex: SingleThreadedExecutor) -> None:
-        """Serve one autopilot connection until it closes (or the node shuts down)."""
-        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        conn.settimeout(5.0)  # a peer that stops reading for this long is gone
+    def _run_serial(self, ex: SingleThreadedExecutor) -> None:
+        assert self.serial is not None
+        link = SerialHilLink(self.serial)
+        need = output_bytes_per_second(1e6 / self.p["physics_dt_us"], self.p["gps_rate"], self.p["state_rate"])
+        rtf = self.p["real_time_factor"] if self.p["serial_lockstep"] and self.p["real_time_factor"] > 0 else 1.0
+        self.get_logger().info(
+            f"{self.vid} ({self.p['model']}): waiting for the autopilot on {link.name} (HITL, "
+            f"{'lockstep if it asks' if self.p['serial_lockstep'] else 'free-running at real time'}), "
+            f"physics {1e6 / self.p['physics_dt_us']:g} Hz"
+        )
+        if need * rtf > 0.8 * self.serial.baud / 10:  # 8N1: 10 bits a byte
+            self.get_logger().warn(
+                f"the sensor messages need about {need * rtf:.0f} bytes/s, more than 80 % of what {self.serial.baud} "
+                "baud carries: a real UART will drop frames (USB CDC ignores the baud rate)"
+            )
         try:
-            self._lockstep_loop(conn, ex)
-        except (ConnectionError, TimeoutError) as exc:
+            while rclpy.ok():
+                link.poll(time.monotonic())  # opens the port, or re-opens it after the back-off
+                for line in link.drain_log():
+                    self.get_logger().warn(f"autopilot link: {line}")
+                if not link.connected:
+                    select.select([], [], [], 0.1)
+                    _spin(ex)
+                    continue
+                self.get_logger().info(f"autopilot link open: {link.name} at t={self.session.time_usec} us")
+                self._serve(link, ex)
+                for line in link.drain_log():
+                    self.get_logger().warn(f"autopilot link: {line}")
+                self._closed(f"{self.serial.device} is back")
+        finally:
+            link.close()
+
+    def _closed(self, until: str) -> None:
+        s = self.session
+        self.get_logger().info(
+            f"autopilot link closed at t={s.time_usec} us: sent {s.sent}, received {s.received}; "
+            f"physics paused until {until}"
+        )
+
+    def _serve(self, link: _Link, ex: SingleThreadedExecutor) -> None:
+        """Serve one autopilot link until it is lost (or the node shuts down)."""
+        try:
+            self._lockstep_loop(link, ex)
+        except LinkLost as exc:
             self.get_logger().warn(f"autopilot link lost: {exc}")
 
-    def _lockstep_loop(self, conn: socket.socket, ex: SingleThreadedExecutor) -> None:
+    def _report_link_trouble(self, link: _Link, now: float) -> None:
+        """Unreadable frames (noise, a wrong baud rate) and dropped output: a warning at most every 5 s."""
+        bad, dropped, then = self._trouble_reported
+        n, d = self.session.received["bad"], getattr(link, "dropped_bytes", 0)
+        if (n > bad or d > dropped) and now - then > 5.0:
+            if n > bad:
+                self.get_logger().warn(
+                    f"autopilot link: {n - bad} unreadable MAVLink frames skipped (last: {self.session.bad_reason}); "
+                    "noise on the line, or the wrong baud rate?"
+                )
+            if d > dropped:
+                self.get_logger().warn(
+                    f"autopilot link: {d - dropped} bytes of sensor messages dropped, the output buffer is full "
+                    "(the autopilot is not reading, or the baud rate is too low for the message rates)"
+                )
+            self._trouble_reported = (n, d, now)
+
+    def _lockstep_loop(self, link: _Link, ex: SingleThreadedExecutor) -> None:
         s = self.session
         s.reset_link()
         rtf = self.p["real_time_factor"]
         dt = self.p["physics_dt_us"] * 1e-6
         free_pace, lock_pace = WallPace(dt / (rtf if rtf > 0 else 1.0)), WallPace(dt / rtf if rtf > 0 else 0.0)
-        conn.sendall(s.sensors())
+        link.write(s.sensors())
         self._publish()
         last_spin = time.monotonic()
         while rclpy.ok():
             pace = lock_pace if s.lockstep else free_pace
             wait = pace.wait(time.monotonic()) if s.ready() else 0.05
-            r, _, _ = select.select([conn], [], [], wait)
+            r, _, _ = select.select([link], [], [], wait)
             if r:
-                data = conn.recv(65536)
-                if not data:
-                    return  # the autopilot closed the link
-                for reply in s.receive(data):
-                    conn.sendall(reply)
+                for reply in s.receive(link.read()):
+                    link.write(reply)
                 for line in s.drain_log():
                     self.get_logger().info(line)
             now = time.monotonic()
+            link.poll(now)
             pace = lock_pace if s.lockstep else free_pace
             if s.ready() and pace.wait(now) <= 0.0:
-                conn.sendall(s.advance())
+                link.write(s.advance())
                 pace.stepped(now)
                 self._publish()
             if now - last_spin > 0.05:
                 _spin(ex)
                 last_spin = now
+                self._report_link_trouble(link, now)
             if not s.ready() and now - self._last_publish > 0.5:
                 self._publish(force=True)  # waiting on the autopilot: the current state for late joiners
 
