@@ -12,7 +12,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from uav_sim_bridge.buildings import Building
 from uav_sim_bridge.models.turbulence import MAX_SIGMA_W
+from uav_sim_bridge.motion import Motion
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 
 #: Vehicle models the simulator can fly: 6-DOF JSBSim (zagi_mav fixed wing, f450 multirotor) and the
@@ -45,6 +47,24 @@ class TargetSpec:
     id: str
     position: tuple[float, float, float]  # m, ENU
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
+    motion: Motion | None = None  # None: constant `velocity`
+
+    def motion_model(self) -> Motion:
+        return self.motion or Motion("constant", self.position, velocity=self.velocity)
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A moving or static obstacle: a sphere of `radius` whose centre moves as its motion says."""
+
+    id: str
+    position: tuple[float, float, float]  # m, ENU, at t = 0
+    radius: float  # m
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s, ENU
+    motion: Motion | None = None  # None: constant `velocity`
+
+    def motion_model(self) -> Motion:
+        return self.motion or Motion("constant", self.position, velocity=self.velocity)
 
 
 @dataclass(frozen=True)
@@ -85,6 +105,8 @@ class Scenario:
     extra: dict = field(default_factory=dict)
     #: m/s, sigma_w of the low-altitude Dryden turbulence (MIL-F-8785C; models.turbulence); 0 = none
     turbulence: float = 0.0
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    buildings: tuple[Building, ...] = ()
 
     def vehicle_ids(self) -> list[str]:
         return [v.id for v in self.vehicles]
@@ -113,6 +135,30 @@ def _yaw(r: Reader) -> float:
     if r.has("yaw_deg"):
         return math.radians(r.float("yaw_deg", min=-360.0, max=360.0, unit="deg"))
     return r.float("yaw", min=-2 * math.pi, max=2 * math.pi, unit="rad")
+
+
+def _motion(r: Reader, pos: tuple[float, float, float]) -> tuple[tuple[float, float, float], Motion | None]:
+    """(velocity, motion) of a target or obstacle: `velocity`, or `waypoints` + `speed` [+ `loop`], or `circle`."""
+    given = [k for k in ("velocity", "waypoints", "circle") if r.has(k)]
+    if len(given) > 1:
+        raise r.error(given[1], f"give one of velocity, waypoints or circle, not {' and '.join(given)}")
+    if r.has("waypoints"):
+        pts = tuple(r.points("waypoints", 3, unit="m ENU"))
+        speed = r.float("speed", min=0.01, max=1000.0, unit="m/s")
+        loop = r.bool("loop", False)
+        return (0.0, 0.0, 0.0), Motion("waypoints", pos, waypoints=pts, speed=speed, loop=loop)
+    if r.has("circle"):
+        c = r.section("circle")
+        center = c.vector("center", 3, unit="m ENU")
+        radius = c.float("radius", min=0.1, max=1e5, unit="m")
+        speed = c.float("speed", min=0.01, max=1000.0, unit="m/s")
+        clockwise = c.bool("clockwise", False)
+        c.done()
+        return (0.0, 0.0, 0.0), Motion("circle", pos, speed=speed, center=center, radius=radius, clockwise=clockwise)
+    for k in ("speed", "loop"):
+        if r.has(k):
+            raise r.error(k, "only a waypoints motion takes it")
+    return r.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU"), None
 
 
 def load_scenario(file: str | Path) -> Scenario:
@@ -157,9 +203,28 @@ def load_scenario(file: str | Path) -> Scenario:
     for t in root.sections("targets", []):
         tid = _check_id(t, "id", ids)
         pos = t.vector("position", 3, unit="m ENU")
-        vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+        vel, motion = _motion(t, pos)
         t.done()
-        targets.append(TargetSpec(tid, pos, vel))
+        targets.append(TargetSpec(tid, pos, vel, motion))
+    obstacles = []
+    for ob in root.sections("obstacles", []):
+        oid = _check_id(ob, "id", ids)
+        pos = ob.vector("position", 3, unit="m ENU")
+        radius = ob.float("radius", min=0.01, max=1e5, unit="m")
+        vel, motion = _motion(ob, pos)
+        ob.done()
+        obstacles.append(ObstacleSpec(oid, pos, radius, vel, motion))
+    buildings = []
+    for b in root.sections("buildings", []):
+        bid = _check_id(b, "id", ids)
+        center = b.vector("center", 2, unit="m ENU")
+        size = b.vector("size", 2, unit="m")
+        height = b.float("height", min=0.1, max=1000.0, unit="m")
+        yaw = math.radians(b.float("yaw_deg", 0.0, min=-360.0, max=360.0, unit="deg"))
+        if min(size) <= 0.0:
+            raise b.error("size", f"expected two sizes > 0 m, got {list(size)}")
+        b.done()
+        buildings.append(Building(bid, (center[0], center[1]), (size[0], size[1]), height, yaw))
     vids = {v.id for v in vehicles}
     events = []
     for e in root.sections("events", []):
@@ -183,6 +248,8 @@ def load_scenario(file: str | Path) -> Scenario:
         duration=duration,
         vehicles=tuple(vehicles),
         targets=tuple(targets),
+        obstacles=tuple(obstacles),
+        buildings=tuple(buildings),
         wind=wind,
         description=description,
         events=tuple(sorted(events, key=lambda ev: ev.t)),

@@ -37,6 +37,7 @@ from typing import Protocol
 
 import numpy as np
 
+from uav_sim_bridge.buildings import collisions
 from uav_sim_bridge.mavlink_endpoint import VehicleIntent
 from uav_sim_bridge.models.gps import GpsFix, GpsParams, GpsReceiver
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
@@ -123,8 +124,19 @@ class TargetState:
     velocity: np.ndarray  # (3,) m/s, ENU
 
 
+GROUND_TOLERANCE = 1.0  # m below the ground before a vehicle counts as in it
+
+
+@dataclass(frozen=True)
+class ObstacleState:
+    id: str
+    position: np.ndarray  # (3,) m, ENU
+    velocity: np.ndarray  # (3,) m/s, ENU
+    radius: float  # m
+
+
 class TeamSimulator:
-    """All simulated vehicles and targets of one scenario."""
+    """All simulated vehicles, targets and obstacles of one scenario."""
 
     def __init__(
         self,
@@ -157,7 +169,10 @@ class TeamSimulator:
         self._events = sorted(scenario.events, key=lambda e: e.t)  # scheduled faults not started yet (stable sort)
         for v in scenario.vehicles:
             self.add_vehicle(v)
-        self._targets0 = {t.id: (np.array(t.position), np.array(t.velocity)) for t in scenario.targets}
+        self._targets0 = {t.id: t.motion_model() for t in scenario.targets}
+        self._obstacles0 = [(o.id, o.motion_model(), o.radius) for o in scenario.obstacles]
+        self.buildings = scenario.buildings
+        self._in_collision: dict[str, str] = {}  # vehicle -> what it is in, as last checked
 
     def add_vehicle(self, v: VehicleSpec) -> None:
         """Put a vehicle into the running simulation (trimmed, in the current wind)."""
@@ -349,7 +364,28 @@ class TeamSimulator:
 
     def targets(self) -> list[TargetState]:
         t = self.t
-        return [TargetState(tid, p + v * t, v.copy()) for tid, (p, v) in self._targets0.items()]
+        return [TargetState(tid, *m.at(t)) for tid, m in self._targets0.items()]
+
+    def obstacles(self) -> list[ObstacleState]:
+        """The scenario's obstacles now (spheres on their motions)."""
+        t = self.t
+        out = []
+        for oid, m, r in self._obstacles0:
+            p, v = m.at(t)
+            out.append(ObstacleState(oid, p, v, r))
+        return out
+
+    def check_collisions(self, states: dict[str, AircraftState] | None = None) -> list[tuple[str, str]]:
+        """(vehicle, what) for every vehicle that has entered a building or gone below the ground since the last call.
+
+        The ground is the map frame's z = 0 less GROUND_TOLERANCE (a vehicle standing or landed on it is not in it).
+        """
+        st = states if states is not None else self.states()
+        ids = list(st)
+        now = collisions(ids, [st[v].position for v in ids], self.buildings, ground=-GROUND_TOLERANCE) if ids else {}
+        new = [(v, what) for v, what in now.items() if self._in_collision.get(v) != what]
+        self._in_collision = now
+        return new
 
 
 def mavlink_command(intent: VehicleIntent) -> MultirotorCommand:

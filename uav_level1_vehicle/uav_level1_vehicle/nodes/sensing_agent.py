@@ -332,7 +332,7 @@ class SensingAgent(Node):
             classes=np.array([tr.object_class for tr in trs], dtype=int)[ok],
             positions=(pos + vel_ok * dt)[ok],
             velocities=vel[ok],
-            radii=np.zeros(int(ok.sum())),  # the ground truth carries no size: unknown
+            radii=np.array([max(tr.radius, 0.0) if math.isfinite(tr.radius) else 0.0 for tr in trs])[ok],
         )
 
     def _publish_detections(self, msg: TrackArray) -> None:

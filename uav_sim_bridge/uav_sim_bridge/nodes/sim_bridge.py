@@ -6,7 +6,7 @@ Publishes   /clock, /<id>/sim/odom (nav_msgs/Odometry, ground truth: pose ENU,
             twist in base_link FLU), /<id>/sim/gps (sensor_msgs/NavSatFix: the
             vehicle's GPS receiver, noise and GPS faults; NO_FIX with NaN position
             while the GPS is lost), /<id>/autopilot/status (AutopilotStatus),
-            /sim/ground_truth (TrackArray: every vehicle and target),
+            /sim/ground_truth (TrackArray: every vehicle, target and obstacle; obstacles with their radius),
             /sim/faults (FaultReport: ground truth of injected faults)
 Subscribes  /<id>/autopilot/setpoint (AutopilotSetpoint: every mode, for every
             vehicle model - semantics in uav_sim_bridge/models/setpoint_modes.py)
@@ -56,7 +56,7 @@ from uav_team_common.params import Param, declare
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
 from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
 
-CLASS_TARGET, CLASS_VEHICLE = 1, 3
+CLASS_TARGET, CLASS_OBSTACLE, CLASS_VEHICLE = 1, 2, 3  # Detection.CLASS_*
 FAULT_CODES = {
     "engine_out": FaultReport.FAULT_ENGINE_OUT,
     "surface_stuck": FaultReport.FAULT_SURFACE_STUCK,
@@ -186,6 +186,7 @@ class SimBridge(Node):
         self._status_msgs: dict[str, AutopilotStatus] = {}
         self._tracks: dict[tuple[int, str], Track] = {}  # (object class, id)
         self._truth_msg = TrackArray()
+        self.collisions = 0  # vehicles that entered a building or the ground (logged as errors)
         self._truth_msg.header.frame_id = "map"
         self.pub_gps: dict = {}
         self.pub_status: dict = {}
@@ -470,6 +471,12 @@ class SimBridge(Node):
                     self.pub_status[vid].publish(self._status(vid, t, stamp))
         if due["truth"]:
             self.pub_truth.publish(self._truth(states, stamp))
+            for vid, what in self.sim.check_collisions(states):
+                self.collisions += 1
+                self.get_logger().error(
+                    f"COLLISION #{self.collisions}: {vid} is in the {what} at t = {t:.2f} s, "
+                    f"position {', '.join(f'{x:.1f}' for x in states[vid].position)} m"
+                )
             if record:
                 self.truth_log.add_states(t, states)
                 for vid, s in states.items():
@@ -524,7 +531,9 @@ class SimBridge(Node):
         m.airspeed = float(ap.state().airspeed)  # the model's true airspeed (JSBSim vt-fps; kinematic |v - wind|)
         return m
 
-    def _track(self, tid: str, object_class: int, stamp, position: np.ndarray, velocity: np.ndarray) -> Track:
+    def _track(
+        self, tid: str, object_class: int, stamp, position: np.ndarray, velocity: np.ndarray, radius: float = 0.0
+    ) -> Track:
         tr = self._tracks.get((object_class, tid))  # one Track per object, refilled
         if tr is None:
             tr = self._tracks[(object_class, tid)] = Track(track_id=tid, object_class=object_class, sources=["sim"])
@@ -533,6 +542,7 @@ class SimBridge(Node):
         p, v = tr.position, tr.velocity
         p.x, p.y, p.z = position.tolist()
         v.x, v.y, v.z = velocity.tolist()
+        tr.radius = float(radius)
         return tr
 
     def _truth(self, states: dict[str, AircraftState], stamp) -> TrackArray:
@@ -540,6 +550,10 @@ class SimBridge(Node):
         out.header.stamp = stamp
         tracks = [self._track(vid, CLASS_VEHICLE, stamp, s.position, s.velocity) for vid, s in states.items()]
         tracks += [self._track(tg.id, CLASS_TARGET, stamp, tg.position, tg.velocity) for tg in self.sim.targets()]
+        tracks += [
+            self._track(ob.id, CLASS_OBSTACLE, stamp, ob.position, ob.velocity, ob.radius)
+            for ob in self.sim.obstacles()
+        ]
         out.tracks = tracks
         return out
 
