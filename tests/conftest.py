@@ -56,6 +56,27 @@ def probe(ros_env):
     rclpy.try_shutdown()
 
 
+@pytest.fixture(autouse=True)
+def _probe_entities_end_with_the_test(request: pytest.FixtureRequest):
+    """What a test creates on the session's probe node (subscriptions, publishers, timers) ends with it.
+
+    Else a test's callbacks outlive it: a publisher answering every ground-truth message with a formation
+    command went on flying the next test's vehicles.
+    """
+    if "probe" not in request.fixturenames:
+        yield
+        return
+    node = request.getfixturevalue("probe").node
+    before = (set(node.subscriptions), set(node.publishers), set(node.timers))
+    yield
+    for s in [s for s in node.subscriptions if s not in before[0]]:
+        node.destroy_subscription(s)
+    for p in [p for p in node.publishers if p not in before[1]]:
+        node.destroy_publisher(p)
+    for t in [t for t in node.timers if t not in before[2]]:
+        node.destroy_timer(t)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item: pytest.Item, call):
     outcome = yield

@@ -126,8 +126,11 @@ def test_spine_nodes_show_contract_names_topics_and_types(launcher, probe):
         errs += _check_node(probe, "/team/mission_planning_agent", l3_pubs, {})
         return errs
 
+    # A node is in the graph as soon as it exists; its endpoints follow as its constructor creates them. With
+    # seventeen processes starting at once on two cores (a fresh clone compiles every import: the suite runs
+    # with PYTHONDONTWRITEBYTECODE) that took over 60 s once in CI: wait up to 180 s.
     try:
-        probe.spin_until(lambda: not graph_errors(), timeout=60.0, what="the contract's topics on every node")
+        probe.spin_until(lambda: not graph_errors(), timeout=180.0, what="the contract's topics on every node")
     except TimeoutError:
         assert graph_errors() == []  # shows which node lacks which topic
     assert "uav_team_msgs/srv/VehicleCommand" in probe.services("/uav1/vehicle_control_agent").get(
