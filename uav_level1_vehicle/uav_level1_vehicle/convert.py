@@ -66,6 +66,27 @@ def state_velocity(m: VehicleState) -> np.ndarray:
     return np.array([v.x, v.y, v.z])
 
 
+G = 9.80665  # m/s^2
+
+
+def state_turn_rate(m: VehicleState, min_speed: float = 3.0) -> float:
+    """Course rate of a coordinated turn, rad/s CCW: -g tan(roll) / V (FLU roll > 0 = right wing down).
+
+    V is the true airspeed if known, else the ground speed. The relation holds for a fixed wing in a
+    coordinated turn and, roughly, for a multirotor turning while it flies forward (it tilts into the
+    turn). It is what a trajectory predictor needs: the gyros' yaw rate carries the Dutch-roll
+    oscillation of a small flying wing (+/-0.1 rad/s on the Zagi), which the track does not follow, and
+    differentiated velocities carry the estimate's noise. NaN below `min_speed` (hovering: no course)
+    or beyond 80 deg of bank.
+    """
+    o = m.pose.orientation
+    roll = math.atan2(2.0 * (o.w * o.x + o.y * o.z), 1.0 - 2.0 * (o.x * o.x + o.y * o.y))
+    v = m.airspeed if math.isfinite(m.airspeed) and m.airspeed > 0.0 else m.groundspeed
+    if not (math.isfinite(roll) and math.isfinite(v)) or v < min_speed or abs(roll) > math.radians(80.0):
+        return math.nan
+    return -G * math.tan(roll) / v
+
+
 def state_is_finite(m: VehicleState) -> bool:
     vals = (*state_position(m), *state_velocity(m), m.yaw)
     return all(math.isfinite(x) for x in vals)

@@ -7,7 +7,7 @@
     safety_radius: 40.0  # Keep other vehicles outside this distance [m], range [0.1, 10000.0]
     obstacle_clearance: 10.0  # Keep obstacles this far outside their radius (predictive) [m], range [0.0, 1000.0]
     horizon: 15.0  # Prediction horizon (predictive) [s], range [1.0, 120.0]
-    margin: 10.0  # Predicted clearance the safe command must keep (predictive) [m], range [0.0, 1000.0]
+    margin: 15.0  # Predicted clearance the safe command must keep (predictive) [m], range [0.0, 1000.0]
     turn_delay: 0.8  # Own turn-rate dead time, the vehicle's (predictive) [s], range [0.0, 10.0]
     turn_tau: 1.2  # Own turn-rate time constant after the delay (predictive) [s], range [0.05, 20.0]
     n_candidates: 9  # Candidate turn rates over +/- the limit, odd (predictive), range [3, 101]

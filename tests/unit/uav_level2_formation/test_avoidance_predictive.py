@@ -48,7 +48,7 @@ def test_head_on_is_a_right_turn_and_a_receding_vehicle_is_ignored():
 
 def test_vertical_separation_counts():
     out, why = _one([0, 0, 100], [V, 0, 0], 0.0, 0.0, [[300, 0, 160]], [[-V, 0, 0]], [0.0], [R_S])
-    assert why is None, "60 m above: clear of 40 + 10 m"
+    assert why is None, "60 m above: clear of 40 + 15 m"
 
 
 def test_a_turning_vehicle_is_predicted_on_its_arc():

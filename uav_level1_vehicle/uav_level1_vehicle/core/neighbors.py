@@ -23,6 +23,7 @@ class Report:
     position: tuple[float, float, float]  # m, ENU
     velocity: tuple[float, float, float]  # m/s, ENU
     yaw: float  # rad, ENU
+    turn_rate: float = math.nan  # rad/s, CCW (NaN: the sender did not say)
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class NeighborEntry:
     age: float  # s since the newest report was sent
     link_quality: float  # [0, 1]
     latency: float  # s, mean over the window
+    turn_rate: float = math.nan  # rad/s, CCW, as reported
 
 
 @dataclass
@@ -99,5 +101,5 @@ class NeighborTracker:
             quality = len(seqs) / expected if expected > 0 else 1.0
             latency = sum(lat for _, lat in link.window) / len(link.window)
             r = link.last
-            out.append(NeighborEntry(vid, r.position, r.velocity, r.yaw, age, min(1.0, quality), latency))
+            out.append(NeighborEntry(vid, r.position, r.velocity, r.yaw, age, min(1.0, quality), latency, r.turn_rate))
         return out

@@ -14,7 +14,7 @@ import math
 from rclpy.node import Node
 
 from uav_level1_vehicle import names
-from uav_level1_vehicle.convert import stamp_to_s, state_is_finite
+from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_turn_rate
 from uav_level1_vehicle.core.neighbors import NeighborTracker, Report, report_is_valid
 from uav_team_common.params import Param, declare
 from uav_team_common.runtime import run_agent, vehicle_id_of
@@ -50,6 +50,7 @@ class CommunicationAgent(Node):
         r = Report(
             m.vehicle_id, m.seq, stamp_to_s(m.header.stamp), now,
             (m.position.x, m.position.y, m.position.z), (m.velocity.x, m.velocity.y, m.velocity.z), m.yaw,
+            m.turn_rate,
         )  # fmt: skip
         why = report_is_valid(r)
         if why:
@@ -62,7 +63,13 @@ class CommunicationAgent(Node):
         if self.state is not None:
             s = self.state
             self.seq += 1
-            tx = TeamBroadcast(vehicle_id=self.vehicle_id, seq=self.seq, yaw=s.yaw, battery_fraction=math.nan)
+            tx = TeamBroadcast(
+                vehicle_id=self.vehicle_id,
+                seq=self.seq,
+                yaw=s.yaw,
+                turn_rate=state_turn_rate(s),
+                battery_fraction=math.nan,
+            )
             tx.header.stamp = now.to_msg()
             tx.header.frame_id = "map"
             tx.position = s.pose.position
@@ -72,7 +79,14 @@ class CommunicationAgent(Node):
         table.header.stamp = now.to_msg()
         table.header.frame_id = "map"
         for e in self.tracker.table(t):
-            n = Neighbor(vehicle_id=e.vehicle_id, yaw=e.yaw, age=e.age, link_quality=e.link_quality, latency=e.latency)
+            n = Neighbor(
+                vehicle_id=e.vehicle_id,
+                yaw=e.yaw,
+                turn_rate=e.turn_rate,
+                age=e.age,
+                link_quality=e.link_quality,
+                latency=e.latency,
+            )
             n.position.x, n.position.y, n.position.z = e.position
             n.velocity.x, n.velocity.y, n.velocity.z = e.velocity
             table.neighbors.append(n)

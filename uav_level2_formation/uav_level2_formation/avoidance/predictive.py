@@ -88,7 +88,7 @@ class PredictiveConfig:
 
     horizon: float = 15.0
     step: float = 0.2
-    margin: float = 10.0
+    margin: float = 15.0
     delay: float = 0.8
     tau: float = 1.2
     n_candidates: int = 9

@@ -18,7 +18,9 @@ Filter (`method`): "predictive" (default, avoidance/predictive.py): the
 constant turn rate closest to the formation's that keeps every vehicle
 `safety_radius` + `margin` away over `horizon`, predicting the own turn with
 the vehicle's delay and lag and every other object at its current speed and
-turn rate (estimated here from its successive velocities); "blend"
+turn rate (as the team mates report it -- their coordinated-turn rate
+-g tan(bank) / V --, else estimated here from successive velocities; the own
+one from the own attitude); "blend"
 (avoidance/separation.py): the straight-line closest-approach blend, kept for
 comparison. Heading-rate commands only; other modes are forwarded, with a
 warning.
@@ -31,7 +33,7 @@ import math
 import numpy as np
 from rclpy.node import Node
 
-from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_velocity
+from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_turn_rate, state_velocity
 from uav_level2_formation import names
 from uav_level2_formation.avoidance.predictive import PredictiveConfig, TurnRateEstimator, filter_turn_rate
 from uav_level2_formation.avoidance.separation import filter_heading_rate
@@ -94,6 +96,7 @@ class ObstacleAvoidanceAgent(Node):
         self.obstacle_clearance = p["obstacle_clearance"]
         self.rates = TurnRateEstimator()
         self.situation: LocalSituation | None = None
+        self.reported: dict[str, float] = {}
         self.state: VehicleState | None = None
         self.detections: DetectionArray | None = None
         self.neighbor_table: NeighborTable | None = None
@@ -119,6 +122,11 @@ class ObstacleAvoidanceAgent(Node):
         if state_is_finite(msg):
             self.state = msg
             self.rates.update("", stamp_to_s(msg.header.stamp), msg.twist.linear.x, msg.twist.linear.y)
+
+    def _own_turn_rate(self, s: VehicleState) -> float:
+        """The coordinated-turn rate of the attitude; the course rate of successive velocities without it."""
+        w = state_turn_rate(s)
+        return w if math.isfinite(w) else self.rates.rate("")
 
     def _on_situation(self, msg: LocalSituation) -> None:
         self.situation = msg
@@ -147,6 +155,7 @@ class ObstacleAvoidanceAgent(Node):
         Returns positions (M, 3), velocities (M, 3), ids and the turn-rate keys of `self.rates`.
         """
         pos, vel, ids, keys = [], [], [], []
+        self.reported: dict[str, float] = {}  # turn rates the neighbours reported themselves
         table = self.neighbor_table
         if table is not None:
             t_tab = stamp_to_s(table.header.stamp)
@@ -161,6 +170,8 @@ class ObstacleAvoidanceAgent(Node):
                     vel.append(v)
                     ids.append(n.vehicle_id)
                     keys.append("v:" + n.vehicle_id)
+                    if math.isfinite(n.turn_rate):
+                        self.reported[keys[-1]] = n.turn_rate
         d = self.detections
         if d is None or now - stamp_to_s(d.header.stamp) > self.detection_timeout:
             return np.array(pos).reshape(-1, 3), np.array(vel).reshape(-1, 3), ids, keys
@@ -217,12 +228,12 @@ class ObstacleAvoidanceAgent(Node):
                 omega, why = filter_turn_rate(
                     state_position(s),
                     state_velocity(s),
-                    self.rates.rate(""),
+                    self._own_turn_rate(s),
                     cmd.heading_rate,
                     omega_max,
                     np.vstack([pos, opos]),
                     np.vstack([vel, ovel]),
-                    np.array([self.rates.rate(k) for k in keys] + [0.0] * len(oids)),
+                    np.array([self.reported.get(k, self.rates.rate(k)) for k in keys] + [0.0] * len(oids)),
                     np.concatenate([np.full(len(ids), self.safety_radius), orad + self.obstacle_clearance]),
                     self.config,
                 )
