@@ -134,6 +134,27 @@ class Launcher:
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
+def wait_until_team_listens(probe: TestNode, vehicles: list[str], timeout: float = 180.0) -> None:
+    """Before a lockstep simulator starts: every vehicle's level-2 agents listen.
+
+    Lockstep waits for vehicle control only; level-2 agents still starting would let simulated time run
+    while their vehicles hold (more so in a fresh clone on two cores, where every import compiles).
+    Ready = a subscriber on each vehicle's formation/command (obstacle avoidance) and mission/task (local
+    mission planning).
+    """
+    from uav_team_common import names
+
+    def ready() -> bool:
+        n = probe.node
+        return all(
+            n.count_subscribers(names.vehicle_topic(v, names.FORMATION_COMMAND)) >= 1
+            and n.count_subscribers(names.vehicle_topic(v, names.MISSION_TASK)) >= 1
+            for v in vehicles
+        )
+
+    probe.spin_until(ready, timeout, f"the level-2 agents of {', '.join(vehicles)} to listen")
+
+
 def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0, mission: str = "pair_mission.yaml") -> None:
     """The two-MAV test team (tests/data/pair*.yaml): sim_bridge, level-1/2 stacks, mission planning of `mission`."""
     sim_time = ("-p", "use_sim_time:=true")

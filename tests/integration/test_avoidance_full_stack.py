@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.ros_harness import wait_until_team_listens
+
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / "uav_sim_bridge" / "scenarios"
 SIM = ("-p", "use_sim_time:=true")
@@ -172,13 +174,7 @@ def _run_team(launcher, probe, scenario: Path, ids: list[str], level2_args: tupl
             args=("--vehicles", vehicles),
             name=f"level2_{k}",
         )
-    from uav_team_common import names
-
-    def listening() -> bool:
-        n = probe.node
-        return all(n.count_subscribers(names.vehicle_topic(v, names.FORMATION_COMMAND)) >= 1 for v in ids)
-
-    probe.spin_until(listening, timeout=180.0, what="every vehicle's obstacle avoidance to listen")
+    wait_until_team_listens(probe, ids)
     return launcher.run(
         "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={scenario}", "-p", "lockstep:=true", name="sim"
     )

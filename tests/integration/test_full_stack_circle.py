@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.ros_harness import wait_until_team_listens
+
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "uav_sim_bridge" / "scenarios" / "circle5.yaml"
 MISSION = REPO / "uav_level3_planning" / "missions" / "orbit_t1.yaml"
@@ -50,6 +52,7 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     launcher.run(
         "uav_level3_planning", "mission_planning_agent", *sim_time, "-p", f"mission_file:={MISSION}", name="level3"
     )
+    wait_until_team_listens(probe, ids)
     sim = launcher.run(
         "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
     )

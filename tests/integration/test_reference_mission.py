@@ -26,6 +26,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers.ros_harness import wait_until_team_listens
+
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "uav_sim_bridge" / "scenarios" / "recon5.yaml"
 MISSION = REPO / "uav_level3_planning" / "missions" / "recon5.yaml"
@@ -74,6 +76,7 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
         "uav_level3_planning", "level3_stack", *sim_time, "-p", f"mission_file:={MISSION}",
         "-p", f"vehicles:=[{vlist}]", "-p", "position_wait:=30.0", name="level3",
     )  # fmt: skip
+    wait_until_team_listens(probe, vlist.split(","))
     sim = launcher.run(
         "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
     )

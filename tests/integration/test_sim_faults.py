@@ -89,7 +89,9 @@ def test_gps_fixes_follow_truth_and_loss_bias_and_noise_faults_show_on_sim_gps(l
     probe.spin_until(lambda: any(f.fault == FaultReport.FAULT_GPS_LOSS for f in faults), 10.0, "the GPS loss report")
     onset = next(f.onset_time for f in faults if f.fault == FaultReport.FAULT_GPS_LOSS)
     probe.spin_until(lambda: _t(gps[-1].header.stamp) > onset + 2.5, 30.0, "fixes after the GPS loss ended")
-    during = [m for m in gps if onset <= _t(m.header.stamp) < onset + 2.0]
+    # The fault starts at the physics step its service call is served; a fix sampled in that same step may
+    # still have been taken before it (the onset is within one physics step, the acceptance's bound).
+    during = [m for m in gps if onset < _t(m.header.stamp) < onset + 2.0]
     assert during and all(m.status.status == NavSatStatus.STATUS_NO_FIX for m in during)
     assert all(math.isnan(m.latitude) and math.isnan(m.altitude) for m in during)
     assert during[0].position_covariance_type == NavSatFix.COVARIANCE_TYPE_UNKNOWN
