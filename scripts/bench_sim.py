@@ -23,7 +23,9 @@ simulated seconds per CPU second of the process (raw: this one; bridge: the node
 included), whose ratio does not depend on the load. raw and bridge are measured for --bridge-sizes
 (default N = 1, 10, 50) one after the other (never in parallel: on 2 cores that would distort both),
 the spine for --spine-sizes (default N = 5, 10, 25); the total wall time is printed (about 2 minutes
-here). Exit status 1 if a figure could not be measured. Run after `source scripts/env.sh`:
+here; every stage has a wall-time bound, so it always finishes). A figure that could not be measured (a
+loaded machine) is listed with the reason under NOT MEASURED / PARTIAL, and the exit status stays 0 unless
+--strict. Run after `source scripts/env.sh`:
 
     python scripts/bench_sim.py [--bridge-sizes 1 10 50] [--spine-sizes 5 10 25] [--seconds 10] [--json out.json]
 """
@@ -104,7 +106,7 @@ _PROGRESS = re.compile(r"t = ([0-9.]+) s, real-time factor ([0-9.]+)")
 _MISSED = "lockstep: no setpoint"
 
 
-def _stop(proc: subprocess.Popen, grace: float = 30.0) -> None:
+def _stop(proc: subprocess.Popen, grace: float = 15.0) -> None:
     """Ctrl-C to the process group (start_team.sh stops its stacks on it), then SIGKILL if it lingers."""
     if proc.poll() is None:
         try:
@@ -213,11 +215,17 @@ def bench_spine(scen: Path, mission: Path, env: dict, logs: Path, clock: ClockWa
     _run_until(cmd, env, logs / "team.log", done, opts.spine_start + opts.spine_wall)
     samples.extend(clock.take())
     log = (logs / "team.log").read_text(errors="replace")
+    partial = ""
     if not start:
-        raise BenchError(
-            f"spine: /clock never reached the warm-up ({opts.warmup:g} s simulated) within {opts.spine_start:g} s "
-            f"of start-up (last /clock {samples[-1][1] if samples else 'none'}); logs in {logs}:\n{log[-2000:]}"
-        )
+        stepping = [s for s in samples if s[1] > 0.0]
+        if len(stepping) < 2:
+            raise BenchError(
+                f"spine: /clock never reached the warm-up ({opts.warmup:g} s simulated) within {opts.spine_start:g} s "
+                f"of start-up (last /clock {samples[-1][1] if samples else 'none'}); logs in {logs}:\n{log[-800:]}"
+            )
+        # under load the warm-up may not be reached: the figure over what ran, start-up stepping included
+        start.append(stepping[0])
+        partial = f"warm-up ({opts.warmup:g} s) not reached within {opts.spine_start:g} s: measured from t = {start[0][1]:.2f} s"
     w0, t0 = start[0]
     w1, t1 = max(samples)  # the last arrival (a stalled lockstep re-publishes the same time: it counts as wall)
     if t1 - t0 <= 0.0 or w1 - w0 < 1.0:
@@ -228,6 +236,7 @@ def bench_spine(scen: Path, mission: Path, env: dict, logs: Path, clock: ClockWa
         "wall": w1 - w0,
         "from_t": t0,
         "timeouts_logged": log.count(_MISSED),
+        "partial": partial,
     }
 
 
@@ -244,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spine-start", type=float, default=90.0, help="spine: wall s the start-up may take at most")
     ap.add_argument("--no-spine", action="store_true", help="skip the full-stack measurement")
     ap.add_argument("--json", type=Path, help="also write the table as JSON")
+    ap.add_argument("--strict", action="store_true", help="exit 1 when a figure could not be measured")
     opts = ap.parse_args(argv)
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30))
@@ -295,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
                         continue
                     rows[n]["spine_lockstep_rtf"] = sp["rtf"]
                     rows[n]["spine_measured"] = sp
+                    if sp["partial"]:
+                        errors.append(f"N={n}: spine {sp['partial']} (a start-up figure, not the steady one)")
                     note(
                         f"spine N={n}: RTF {sp['rtf']:.3f} ({sp['simulated']:.2f} s simulated from t = "
                         f"{sp['from_t']:.2f} s in {sp['wall']:.1f} s of wall time; lockstep time-out warnings "
@@ -344,9 +356,9 @@ def main(argv: list[str] | None = None) -> int:
     for n in spine_sizes:
         if math.isnan(rows[n]["spine_lockstep_rtf"]):
             errors.append(f"N={n}: spine not measured")
-    if errors:
-        print("\nBENCHMARK INCOMPLETE:\n" + "\n".join(f"  {e}" for e in sorted(set(errors))), file=sys.stderr)
-        return 1
+    if errors:  # a loaded machine is a fact to report, not a failure: the benchmark always finishes
+        print("\nNOT MEASURED / PARTIAL:\n" + "\n".join(f"  {e}" for e in sorted(set(errors))))
+        return 1 if opts.strict else 0
     return 0
 
 

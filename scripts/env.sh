@@ -29,5 +29,17 @@ fi
 if ! command -v ros2 >/dev/null 2>&1; then
   export PATH="$_uav_root/scripts/ros2_shim:$PATH"
 fi
+# DDS on the loopback interface only (docs/security.md): the workspace's Fast DDS profile, unless
+# a profile is already chosen (FASTRTPS_DEFAULT_PROFILES_FILE) or UAV_FASTDDS_PROFILE names another
+# one ("none": Fast DDS defaults, every interface). Jazzy's Fast DDS 2.14 reads FASTRTPS_*; Fast DDS 3
+# reads FASTDDS_*. With this profile the discovery range must stay SYSTEM_DEFAULT: rmw_fastrtps'
+# LOCALHOST range adds its own UDP sockets on every interface (measured with ss); the profile itself
+# confines discovery to 127.0.0.1.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ "${UAV_FASTDDS_PROFILE:-}" != "none" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="${UAV_FASTDDS_PROFILE:-$_uav_root/uav_team_msgs/config/fastdds_loopback.xml}"
+  export FASTDDS_DEFAULT_PROFILES_FILE="$FASTRTPS_DEFAULT_PROFILES_FILE"
+fi
+case "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" in *fastdds_loopback.xml)
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT; unset ROS_LOCALHOST_ONLY;; esac
 export UAV_TEAM_ROOT="$_uav_root"
 unset _uav_root

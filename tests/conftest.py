@@ -19,7 +19,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 if "UAV_TEST_DOMAIN_ID" not in os.environ:
     os.environ["UAV_TEST_DOMAIN_ID"] = str(random.SystemRandom().randint(10, 99))
 os.environ["ROS_DOMAIN_ID"] = os.environ["UAV_TEST_DOMAIN_ID"]
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# LOCALHOST, unless scripts/env.sh selected the loopback Fast DDS profile: it confines DDS to 127.0.0.1
+# itself, and rmw_fastrtps' LOCALHOST range would add sockets on every interface (docs/security.md).
+_loopback = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "").endswith("fastdds_loopback.xml")
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT" if _loopback else "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
 

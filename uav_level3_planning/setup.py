@@ -39,6 +39,9 @@ setup(
             "performance_measurement_agent = uav_level3_planning.nodes.performance_measurement_agent:main",
             "qos_assessment_agent = uav_level3_planning.nodes.qos_assessment_agent:main",
             "global_situation_awareness_agent = uav_level3_planning.nodes.global_situation_awareness_agent:main",
+            "view_agent = uav_level3_planning.nodes.view_agent:main",
+            "foxglove_server = uav_level3_planning.nodes.foxglove_server:main",
+            "commander_console = uav_level3_planning.nodes.commander_console:main",
         ],
     },
 )

@@ -20,6 +20,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>jsbsim</exec_depend>
   <exec_depend>python3-pymap3d</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rosidl_runtime_py</exec_depend>
+  <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
+  <exec_depend>python3-mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

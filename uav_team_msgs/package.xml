@@ -16,6 +16,10 @@
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
 
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -31,6 +31,12 @@ unicycle and MAV), ``trajectories_add_remove.png``, ``noise.png``.
 Usage::
 
     python scripts/experiments/bearing_circular.py [--out DIR] [--no-mav]
+    python scripts/experiments/bearing_circular.py run [-n N] [--rho RHO] [-k K | -R R] [--wind E N]
+        [--target static|constant|circle|waypoints] [--target-speed V] [--event remove@T] [--event add@T]
+        [--sigma-deg S] [--model unicycle|mav] [--seed S] [--duration T] [--random SEED] [--plot PNG]
+
+The second form is the scenario API of issue 13 (``ScenarioSpec``, ``run_scenario``, ``evaluate``,
+``random_scenario``; see docs/bearing_law.md): one scenario, its verdict printed as JSON.
 
 Exit code 0 when the experiments ran (whatever the verdicts).  Runtime: about
 3 min for the unicycle part and 4 min for the JSBSim part on one free core.
@@ -39,12 +45,13 @@ Exit code 0 when the experiments ran (whatever the verdicts).  Runtime: about
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -74,16 +81,22 @@ _add_source_roots()
 from uav_level1_vehicle.core.bearings import bearing_matrix, bearings_to_point
 from uav_level1_vehicle.core.envelope import VehicleType
 from uav_level1_vehicle.core.vehicle_control import Guidance, VehicleController, VehicleSnapshot
+from uav_level2_formation.avoidance.predictive import InterventionCounter, PredictiveConfig, filter_turn_rate
 from uav_level2_formation.avoidance.separation import filter_heading_rate
 from uav_level2_formation.laws.bearing_circular import (
+    LOS_RATE_MAX,
     BearingCircularParams,
+    HeldBearings,
     course_relative,
+    first_order_hold,
     gain_for_radius,
     ground_track,
     max_turn_rate,
+    team_commands,
     team_turn_rates,
     turn_rates,
 )
+from uav_level2_formation.laws.bearing_circular import wrap_pi as wrap_angle
 from uav_level3_planning.core.circular_metrics import angular_gaps_deg, radii
 from uav_sim_bridge.models.types import HeadingAltSpeedCommand
 from uav_sim_bridge.models.unicycle import arc_step
@@ -108,6 +121,7 @@ SETPOINT_PERIOD = 0.05  # s, vehicle control's setpoint rate (20 Hz)
 RECORD_PERIOD = 1.0  # s
 # The stack's separation filter (obstacle_avoidance_agent defaults).
 SAFETY_RADIUS = 40.0  # m
+G = 9.80665  # m/s^2
 SEPARATION_LOOKAHEAD = 8.0  # s
 
 
@@ -1043,7 +1057,763 @@ def render_markdown(claims: list[Claim], info: dict[str, Any], runtime_s: float,
     return "\n".join(lines)
 
 
+# ============================================================================= scenario API (issue 13)
+# Every seed-002 scenario from Python or the command line: team size, speed, k or R, rho, wind vector,
+# target motion (static, constant velocity, circle, waypoints), add/remove events, bearing noise,
+# model (unicycle or JSBSim MAV), seed.  ``run_scenario(ScenarioSpec(...))`` -> ``ScenarioResult``;
+# ``evaluate(result)`` -> the acceptance verdict; ``random_scenario(seed, ranges)`` draws one over ranges
+# (scripts/campaign_bearing.py).  Pure Python/numpy + the simulator's models, no ROS.
+TARGET_KINDS = ("static", "constant", "circle", "waypoints")
+TARGET_VELOCITY_SOURCES = ("true", "fused", "none")
+MODELS = ("unicycle", "mav")
+#: Acceptance (issue 13): unicycle radius within 2 % of 2V/(pi k), gaps within 2 deg of 360/n; MAV 10 % / 10 %.
+ACCEPT = {
+    "unicycle": {"radius": 0.02, "gap_deg": 2.0, "gap_rel": None},
+    "mav": {"radius": 0.10, "gap_deg": None, "gap_rel": 0.10},
+}
+JUDGE_WINDOW = 60.0  # s: the verdict is on the last 60 s of the run (after settling)
+
+
+@dataclass(frozen=True)
+class TargetMotion:
+    """The target's ground path (z ignored): ``position(t)``, ``velocity(t)``, ``acceleration(t)``.
+
+    kind: "static" (at ``start``); "constant" (straight, ``speed`` m/s along ``heading`` rad);
+    "circle" (``speed`` along a circle of ``radius`` m, counter-clockwise if ``radius > 0``, starting at
+    ``start`` with course ``heading``); "waypoints" (``speed`` from ``start`` through ``waypoints``...
+    and back, repeated, turning at most at speed / WAYPOINT_TURN_RADIUS: no sharp corners).
+    """
+
+    kind: str = "static"
+    speed: float = 0.0
+    heading: float = 0.0
+    radius: float = 0.0
+    start: tuple[float, float] = (0.0, 0.0)
+    waypoints: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in TARGET_KINDS:
+            raise ValueError(f"target kind must be one of {TARGET_KINDS}, got {self.kind!r}")
+        if not (math.isfinite(self.speed) and 0.0 <= self.speed <= 30.0):
+            raise ValueError(f"target speed must be in [0, 30] m/s, got {self.speed!r}")
+        if self.kind == "circle" and not (math.isfinite(self.radius) and abs(self.radius) >= 10.0):
+            raise ValueError(f"a circling target needs |radius| >= 10 m, got {self.radius!r}")
+        if self.kind == "waypoints" and len(self.waypoints) < 1:
+            raise ValueError("a waypoint target needs at least one waypoint after its start")
+        if not all(math.isfinite(v) for v in (*self.start, self.heading)):
+            raise ValueError(f"target start and heading must be finite, got {self.start!r}, {self.heading!r}")
+
+    def _track(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return _waypoint_track(self)
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, acceleration) at t, each (2,)."""
+        p0 = np.array(self.start, dtype=float)
+        v = self.speed
+        if self.kind == "static" or v == 0.0:
+            return p0, np.zeros(2), np.zeros(2)
+        if self.kind == "constant":
+            e = np.array([math.cos(self.heading), math.sin(self.heading)])
+            return p0 + v * t * e, v * e, np.zeros(2)
+        if self.kind == "circle":
+            r = self.radius
+            w = v / r  # signed: CCW for r > 0
+            chi = self.heading + w * t
+            c = p0 + r * np.array([-math.sin(self.heading), math.cos(self.heading)])
+            pos = c + r * np.array([math.sin(chi), -math.cos(chi)])
+            vel = v * np.array([math.cos(chi), math.sin(chi)])
+            return pos, vel, w * v * np.array([-math.sin(chi), math.cos(chi)])
+        tt, pos, vel, acc = self._track()
+        if t >= tt[-1]:
+            raise ValueError(f"waypoint target tabulated up to {tt[-1]:.0f} s only, asked for t = {t:.0f} s")
+        i = int(t // WAYPOINT_DT)
+        f = (t - tt[i]) / WAYPOINT_DT
+        return pos[i] + f * (pos[i + 1] - pos[i]), vel[i] + f * (vel[i + 1] - vel[i]), acc[i].copy()
+
+
+#: A waypoint target turns towards its next waypoint at most at speed / WAYPOINT_TURN_RADIUS (a vehicle,
+#: no sharp corners; the same lower bound as the circling targets of the campaign).
+WAYPOINT_TURN_RADIUS = 150.0  # m
+WAYPOINT_REACHED = 20.0  # m
+WAYPOINT_DT = 0.5  # s, tabulation step
+WAYPOINT_SPAN = 4000.0  # s tabulated (the campaign flies at most 1800 s)
+
+
+@functools.cache
+def _waypoint_track(m: TargetMotion) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tabulate a waypoint target: constant speed, turn rate limited, back and forth along the list."""
+    pts = [np.array(m.start, dtype=float)] + [np.array(w, dtype=float) for w in m.waypoints]
+    order = list(range(1, len(pts))) + list(range(len(pts) - 2, -1, -1))
+    k = int(WAYPOINT_SPAN / WAYPOINT_DT) + 2
+    pos, vel, acc = np.zeros((k, 2)), np.zeros((k, 2)), np.zeros((k, 2))
+    p, chi, j = pts[0].copy(), m.heading, 0
+    w_max = m.speed / WAYPOINT_TURN_RADIUS
+    for i in range(k):
+        goal = pts[order[j % len(order)]]
+        d = goal - p
+        if math.hypot(*d) < WAYPOINT_REACHED:
+            j += 1
+            goal = pts[order[j % len(order)]]
+            d = goal - p
+        err = math.atan2(d[1], d[0]) - chi
+        err = (err + math.pi) % (2.0 * math.pi) - math.pi
+        w = max(-w_max, min(w_max, 0.2 * err))
+        e = np.array([math.cos(chi), math.sin(chi)])
+        pos[i], vel[i] = p, m.speed * e
+        acc[i] = m.speed * w * np.array([-e[1], e[0]])
+        p = p + m.speed * WAYPOINT_DT * np.array(
+            [math.cos(chi + 0.5 * w * WAYPOINT_DT), math.sin(chi + 0.5 * w * WAYPOINT_DT)]
+        )
+        chi += w * WAYPOINT_DT
+    return np.arange(k) * WAYPOINT_DT, pos, vel, acc
+
+
+@dataclass(frozen=True)
+class TeamEvent:
+    """``remove`` vehicle ``vid`` (empty: a random one) or ``add`` a new vehicle at time ``t``, s.
+
+    An added vehicle starts at ``distance`` x R from the target at a random angle and heading (the
+    seed's "new agent from a random position"), or at ``position``/``yaw`` when given.
+    """
+
+    t: float
+    kind: str
+    vid: str = ""
+    distance: float = 2.2
+    position: tuple[float, float] | None = None
+    yaw: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("remove", "add"):
+            raise ValueError(f"event kind must be 'remove' or 'add', got {self.kind!r}")
+        if not (math.isfinite(self.t) and self.t >= 0.0):
+            raise ValueError(f"event time must be finite and >= 0 s, got {self.t!r}")
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One seed-002 run (all SI; angles in rad unless named _deg).
+
+    n: team size at the start (>= 1).  speed: V, m/s.  k or R (one of them; R = 2V/(pi k)).
+    rho: pursuit gain.  wind: (east, north) m/s.  target: :class:`TargetMotion`.
+    events: :class:`TeamEvent` s.  sigma_deg: bearing noise, deg (1 sigma).  model: "unicycle" |
+    "mav" (JSBSim Zagi through TeamSimulator, level 1's VehicleController, the predictive
+    separation filter).  seed: starts, noise and random events.  duration: s.
+    start_lo, start_hi: starts at lo R - hi R from the target, random angles and headings.
+    target_velocity: what the law is told about the target's motion: "true", "fused" (the
+    team's least-squares bearing fix, differentiated and filtered: a stand-in for the fused track)
+    or "none" (the law ignores target motion).  bearing_period: s (the seed's 1 s).
+    bearing_hold: "foh" (first-order hold, default) or "hold" (the seed's plain hold).
+    law: extra :class:`BearingCircularParams` fields (e.g. {"normalize_agents": 0}).
+    filter: the separation filter on the MAV (True: predictive, air-mass frame, trigger 0).
+    safety_radius: m.  physics_rate: Hz (MAV).
+    """
+
+    n: int = 5
+    speed: float = 15.0
+    k: float | None = None
+    R: float | None = None
+    rho: float = 2.0
+    wind: tuple[float, float] = (0.0, 0.0)
+    target: TargetMotion = field(default_factory=TargetMotion)
+    events: tuple[TeamEvent, ...] = ()
+    sigma_deg: float = 0.0
+    model: str = "unicycle"
+    seed: int = 0
+    duration: float = 1500.0
+    start_lo: float = 2.0
+    start_hi: float = 6.0
+    target_velocity: str = "true"
+    bearing_period: float = BEARING_PERIOD
+    bearing_hold: str = "foh"
+    law: tuple[tuple[str, float], ...] = ()
+    filter: bool = True
+    safety_radius: float = SAFETY_RADIUS
+    physics_rate: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n, int) and 1 <= self.n <= 100):
+            raise ValueError(f"team size n must be an integer in [1, 100], got {self.n!r}")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
+        if self.target_velocity not in TARGET_VELOCITY_SOURCES:
+            raise ValueError(f"target_velocity must be one of {TARGET_VELOCITY_SOURCES}, got {self.target_velocity!r}")
+        if self.bearing_hold not in ("foh", "hold"):
+            raise ValueError(f"bearing_hold must be 'foh' or 'hold', got {self.bearing_hold!r}")
+        if (self.k is None) == (self.R is None):
+            if self.k is None:
+                object.__setattr__(self, "R", 100.0 if self.model == "mav" else predicted_radius_of(self.speed, UNI_K))
+            else:
+                raise ValueError("give k or R, not both")
+        w = np.asarray(self.wind, dtype=float)
+        if w.shape != (2,) or not np.all(np.isfinite(w)) or np.hypot(*w) >= 0.8 * self.speed:
+            raise ValueError(f"wind must be a finite (east, north) vector below 0.8 V, got {self.wind!r}")
+        for name in ("speed", "duration", "bearing_period", "safety_radius", "physics_rate"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        if not (math.isfinite(self.sigma_deg) and 0.0 <= self.sigma_deg <= 45.0):
+            raise ValueError(f"sigma_deg must be in [0, 45] deg, got {self.sigma_deg!r}")
+        if not (0.0 < self.start_lo <= self.start_hi):
+            raise ValueError(f"need 0 < start_lo <= start_hi, got {self.start_lo!r}, {self.start_hi!r}")
+
+    @property
+    def gain(self) -> float:
+        return gain_for_radius(self.speed, self.R) if self.k is None else float(self.k)
+
+    @property
+    def r_pred(self) -> float:
+        return 2.0 * self.speed / (math.pi * self.gain)
+
+    def params(self) -> BearingCircularParams:
+        base: dict[str, Any] = {"k": self.gain, "rho": self.rho, "airspeed": self.speed}
+        if self.model == "mav":
+            base.update(
+                omega_max=max_turn_rate(self.speed, MAV_BANK_DEG),
+                altitude=MAV_ALT,
+                airspeed_min=14.0,
+                airspeed_max=20.0,
+            )
+        base.update(dict(self.law))
+        return BearingCircularParams(**base)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["target"] = {f.name: getattr(self.target, f.name) for f in fields(self.target)}
+        d["events"] = [{f.name: getattr(e, f.name) for f in fields(e)} for e in self.events]
+        d["law"] = dict(self.law)
+        return _jsonable(d)
+
+
+def predicted_radius_of(V: float, k: float) -> float:
+    return 2.0 * V / (math.pi * k)
+
+
+@dataclass
+class ScenarioResult:
+    """A run of :func:`run_scenario`: samples every RECORD_PERIOD s.
+
+    positions (T, M, 2) m for every vehicle that ever flew (NaN while absent); target (T, 2) m.
+    interventions: separation-filter counts (MAV; :class:`InterventionCounter` as a dict).
+    """
+
+    spec: ScenarioSpec
+    times: NDArray[np.float64]
+    ids: list[str]
+    positions: NDArray[np.float64]
+    target: NDArray[np.float64]
+    wall_s: float
+    interventions: dict[str, Any] = field(default_factory=dict)
+    min_separation_m: float = math.nan
+
+    @property
+    def r_pred(self) -> float:
+        return self.spec.r_pred
+
+
+def _starts(
+    n: int, r: float, rng: np.random.Generator, lo: float, hi: float, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    r0 = rng.uniform(lo * r, hi * r, n)
+    a0 = rng.uniform(0.0, 2.0 * math.pi, n)
+    return centre + np.stack([r0 * np.cos(a0), r0 * np.sin(a0)], axis=-1), rng.uniform(-math.pi, math.pi, n)
+
+
+class _TargetFix:
+    """The team's least-squares fix of the target from its bearing lines, then an alpha-beta-gamma filter.
+
+    Stand-in for the fused track of knowledge fusion: every vehicle knows its own position (GPS),
+    each bearing line is p_i + s (cos(psi_i + alpha_i), sin(...)); their intersection in the least-squares
+    sense is the fix.  Velocity and acceleration from a g-h-k filter on the fixes (time constant ~5 s).
+    """
+
+    def __init__(self) -> None:
+        self.x: np.ndarray | None = None
+        self.v = np.zeros(2)
+        self.a = np.zeros(2)
+        self.t = math.nan
+
+    def update(self, t: float, pos: np.ndarray, yaw: np.ndarray, alpha: np.ndarray) -> None:
+        ok = np.isfinite(alpha)
+        if ok.sum() < 2:
+            return
+        lam = yaw[ok] + alpha[ok]
+        nrm = np.stack([-np.sin(lam), np.cos(lam)], axis=-1)  # normals of the lines
+        A = nrm.T @ nrm
+        if np.linalg.cond(A) > 1e6:
+            return
+        z = np.linalg.solve(A, nrm.T @ np.sum(nrm * pos[ok, :2], axis=1))
+        if self.x is None:
+            self.x, self.t = z, t
+            return
+        dt = t - self.t
+        if dt <= 0.0:
+            return
+        xp = self.x + self.v * dt + 0.5 * self.a * dt * dt
+        vp = self.v + self.a * dt
+        r = z - xp
+        g, h, k = 0.35, 0.06, 0.002  # ~ a 5 s smoothing at a 1 s sample period
+        self.x = xp + g * r
+        self.v = vp + h * r / dt
+        self.a = self.a + 2.0 * k * r / (dt * dt)
+        self.t = t
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.v.copy(), self.a.copy()
+
+
+def _pad(rows: list[np.ndarray], m: int) -> np.ndarray:
+    """Stack per-sample (M_t, 2) rows into (T, m, 2), NaN for vehicles not yet added."""
+    out = np.full((len(rows), m, 2), np.nan)
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
+
+
+def _event_target(e: TeamEvent, ids: list[str], rng: np.random.Generator) -> str:
+    if e.vid:
+        return e.vid
+    return ids[int(rng.integers(len(ids)))]
+
+
+def run_scenario(spec: ScenarioSpec) -> ScenarioResult:
+    """Fly one scenario (see :class:`ScenarioSpec`); the team circles the (moving) target."""
+    return _run_unicycle(spec) if spec.model == "unicycle" else _run_mav(spec)
+
+
+def _target_inputs(spec: ScenarioSpec, fix: _TargetFix, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    if spec.target_velocity == "none":
+        return None, None
+    if spec.target_velocity == "fused":
+        return fix.velocity()
+    _, v, a = spec.target.state(t)
+    return v, a
+
+
+def _run_unicycle(spec: ScenarioSpec) -> ScenarioResult:
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(spec.seed)
+    prm = spec.params()
+    R = spec.r_pred
+    dt = LAW_PERIOD
+    p, th = _starts(spec.n, R, rng, spec.start_lo, spec.start_hi, spec.target.state(0.0)[0])
+    va = np.full(spec.n, spec.speed)
+    ids = [f"uav{i + 1}" for i in range(spec.n)]
+    w = np.asarray(spec.wind, dtype=float)
+    every_b = max(1, int(round(spec.bearing_period / dt)))
+    every_r = max(1, int(round(RECORD_PERIOD / dt)))
+    pending = sorted(spec.events, key=lambda e: e.t)
+    all_ids = list(ids)
+    sigma = math.radians(spec.sigma_deg)
+    fix = _TargetFix()
+    times, rec, trec = [], [], []
+    held = None  # (t_s, yaw_s, alpha_t, alpha_o, rate_t, rate_o, lam_t, lam_o)
+    steps = int(round(spec.duration / dt))
+    n_next = spec.n + 1
+    for s in range(steps + 1):
+        t = s * dt
+        pt, _, _ = spec.target.state(t)
+        while pending and pending[0].t <= t + 1e-9:
+            e = pending.pop(0)
+            if e.kind == "remove" and len(ids) > 1:
+                k = ids.index(_event_target(e, ids, rng)) if (e.vid in ids or not e.vid) else None
+                if k is not None:
+                    ids.pop(k)
+                    p, th, va = np.delete(p, k, axis=0), np.delete(th, k), np.delete(va, k)
+            elif e.kind == "add":
+                vid = e.vid or f"uav{n_next}"
+                n_next += 1
+                if e.position is not None:
+                    q = np.asarray(e.position, dtype=float)
+                else:
+                    a = rng.uniform(0.0, 2.0 * math.pi)
+                    q = pt + e.distance * R * np.array([math.cos(a), math.sin(a)])
+                yaw = rng.uniform(-math.pi, math.pi) if e.yaw is None else e.yaw
+                ids.append(vid)
+                if vid not in all_ids:
+                    all_ids.append(vid)
+                p, th, va = np.vstack([p, q]), np.r_[th, yaw], np.r_[va, spec.speed]
+            held = None  # the sensor sees the new team at once (a new sample, no rates yet)
+        if s % every_r == 0:
+            times.append(t)
+            rec.append(_record(dict(zip(ids, p, strict=True)), all_ids))
+            trec.append(pt.copy())
+        if s == steps:
+            break
+        if held is None or s % every_b == 0:
+            at = bearings_to_point(p, th, pt, sigma, rng)
+            bm = bearing_matrix(p, th, sigma, rng)
+            lam_t, lam_o = at + th, bm + th[:, None]
+            if held is not None and t - held[0] > 0.0:
+                T = t - held[0]
+                rt = np.asarray(wrap_angle(lam_t - held[6])) / T
+                ro = np.asarray(wrap_angle(lam_o - held[7])) / T
+                rt = np.where(np.abs(rt) <= LOS_RATE_MAX, rt, 0.0)
+                ro = np.where(np.isfinite(ro) & (np.abs(ro) <= LOS_RATE_MAX), ro, 0.0)
+            else:
+                rt, ro = np.zeros_like(at), np.zeros_like(bm)
+            held = (t, th.copy(), at, bm, rt, ro, lam_t, lam_o)
+            fix.update(t, p, th, at)
+        age = t - held[0]
+        if spec.bearing_hold == "foh":
+            a_t = first_order_hold(held[2], held[1], held[4], age, th)
+            a_o = first_order_hold(held[3], held[1][:, None], held[5], age, th[:, None])
+        else:
+            a_t, a_o = held[2], held[3]
+        vt, at_ = _target_inputs(spec, fix, t)
+        v_g = va[:, None] * np.stack([np.cos(th), np.sin(th)], axis=-1) + w
+        omega, va = team_commands(prm, a_t, a_o, th, v_g, va, vt, at_)
+        p, th = arc_step(p, th, omega, va, dt, wind=w)
+    return ScenarioResult(
+        spec, np.array(times), all_ids, _pad(rec, len(all_ids)), np.array(trec), time.perf_counter() - t_wall
+    )
+
+
+def _run_mav(spec: ScenarioSpec) -> ScenarioResult:
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(spec.seed)
+    prm = spec.params()
+    R = spec.r_pred
+    rate = spec.physics_rate
+    p0, h0 = _starts(spec.n, R, rng, spec.start_lo, spec.start_hi, spec.target.state(0.0)[0])
+    vehicles = tuple(
+        VehicleSpec(f"uav{i + 1}", "zagi_mav", (float(p0[i, 0]), float(p0[i, 1]), MAV_ALT), float(h0[i]), spec.speed)
+        for i in range(spec.n)
+    )
+    base = load_scenario(SCENARIOS / "circle5.yaml")
+    sc = replace(base, vehicles=vehicles, wind=(float(spec.wind[0]), float(spec.wind[1]), 0.0))
+    sim = TeamSimulator(sc, physics_rate=rate)
+    ctl: dict[str, VehicleController] = {}
+
+    def new_controller(vid: str) -> None:
+        c = VehicleController(vehicle_type=VehicleType.FIXED_WING)
+        c.command_follow_guidance()
+        ctl[vid] = c
+
+    for vid in sim.vehicles:
+        new_controller(vid)
+    n_b = max(1, int(round(spec.bearing_period * rate)))
+    n_l = max(1, int(round(LAW_PERIOD * rate)))
+    n_s = max(1, int(round(SETPOINT_PERIOD * rate)))
+    n_r = max(1, int(round(RECORD_PERIOD * rate)))
+    sigma = math.radians(spec.sigma_deg)
+    cfg = PredictiveConfig(trigger=0.0).validate()
+    counter = InterventionCounter()
+    pending = sorted(spec.events, key=lambda e: e.t)
+    all_ids = list(sim.vehicles)
+    guidance: dict[str, Guidance] = {}
+    held: dict[str, HeldBearings] = {}
+    fix = _TargetFix()
+    times, rec, trec = [], [], []
+    min_sep = math.inf
+    n_next = spec.n + 1
+    steps = int(round(spec.duration * rate))
+    for s in range(steps + 1):
+        t = s / rate
+        pt, _, _ = spec.target.state(t)
+        while pending and pending[0].t <= t + 1e-9:
+            e = pending.pop(0)
+            ids_now = list(sim.vehicles)
+            if e.kind == "remove" and len(ids_now) > 1:
+                vid = _event_target(e, ids_now, rng)
+                if vid in ids_now:
+                    sim.remove_vehicle(vid)
+                    ctl.pop(vid)
+                    guidance.pop(vid, None)
+                    held.pop(vid, None)
+            elif e.kind == "add":
+                vid = e.vid or f"uav{n_next}"
+                n_next += 1
+                if e.position is not None:
+                    q = np.asarray(e.position, dtype=float)
+                else:
+                    a = rng.uniform(0.0, 2.0 * math.pi)
+                    q = pt + e.distance * R * np.array([math.cos(a), math.sin(a)])
+                yaw = rng.uniform(-math.pi, math.pi) if e.yaw is None else e.yaw
+                sim.add_vehicle(
+                    VehicleSpec(vid, "zagi_mav", (float(q[0]), float(q[1]), MAV_ALT), float(yaw), spec.speed)
+                )
+                new_controller(vid)
+                if vid not in all_ids:
+                    all_ids.append(vid)
+        states = sim.states() if (s % n_s == 0 or s % n_r == 0) else None
+        if states is not None and s % n_r == 0:
+            times.append(t)
+            rec.append(_record({v: st.position for v, st in states.items()}, all_ids))
+            trec.append(pt.copy())
+            if len(states) > 1:
+                P = np.array([st.position for st in states.values()])
+                D = np.linalg.norm(P[:, None] - P[None], axis=-1) + np.eye(len(P)) * 1e9
+                min_sep = min(min_sep, float(D.min()))
+        if s == steps:
+            break
+        if states is not None and s % n_s == 0:
+            ids = list(states)
+            pos = np.array([states[v].position for v in ids])
+            yaw = np.array([states[v].rpy[2] for v in ids])
+            roll = np.array([states[v].rpy[0] for v in ids])
+            vel = np.array([states[v].velocity for v in ids])
+            va = np.array([states[v].airspeed for v in ids])
+            if s % n_b == 0 or any(v not in held for v in ids):
+                at = bearings_to_point(pos, yaw, np.r_[pt, MAV_ALT], sigma, rng)
+                bm = bearing_matrix(pos, yaw, sigma, rng)
+                for i, v in enumerate(ids):
+                    hb = held.setdefault(v, HeldBearings(hold=spec.bearing_hold == "foh"))
+                    obs = {"target": float(at[i]), **{ids[j]: float(bm[i, j]) for j in range(len(ids)) if j != i}}
+                    hb.sample(t, float(yaw[i]), obs)
+                fix.update(t, pos, yaw, at)
+            if s % n_l == 0:
+                vt, at_ = _target_inputs(spec, fix, t)
+                a_t = np.full(len(ids), np.nan)
+                a_o = np.full((len(ids), len(ids)), np.nan)
+                for i, v in enumerate(ids):
+                    cur = held[v].at(t, float(yaw[i]))
+                    a_t[i] = cur.get("target", math.nan)
+                    for j, u in enumerate(ids):
+                        if j != i and u in cur:
+                            a_o[i, j] = cur[u]
+                omega, va_cmd = team_commands(prm, a_t, a_o, yaw, vel, va, vt, at_)
+                turn = -G * np.tan(roll) / np.maximum(va, 1.0)  # coordinated-turn rate (FLU roll > 0: right turn)
+                for i, v in enumerate(ids):
+                    w_i = float(omega[i])
+                    if spec.filter and len(ids) > 1:
+                        others = [j for j in range(len(ids)) if j != i]
+                        w_max = max_turn_rate(max(float(va[i]), 1.0), MAV_BANK_DEG)
+                        wind_hat = vel[i, :2] - va[i] * np.array([math.cos(yaw[i]), math.sin(yaw[i])])
+                        w_i, why = filter_turn_rate(
+                            pos[i], vel[i], float(turn[i]), w_i, w_max, pos[others], vel[others], turn[others],
+                            np.full(len(others), spec.safety_radius), cfg, wind=wind_hat,
+                        )  # fmt: skip
+                        counter.record(why)
+                    guidance[v] = Guidance(t, w_i, prm.altitude, float(va_cmd[i]))
+            for i, v in enumerate(ids):
+                st = states[v]
+                snap = VehicleSnapshot(
+                    t, st.position, float(yaw[i]), math.atan2(vel[i, 1], vel[i, 0]), float(va[i]), st.velocity
+                )
+                sp = ctl[v].update(snap, guidance.get(v))
+                sim.set_command(v, HeadingAltSpeedCommand(sp.yaw, sp.yaw_rate, sp.altitude, sp.airspeed))
+        sim.step()
+    return ScenarioResult(
+        spec,
+        np.array(times),
+        all_ids,
+        _pad(rec, len(all_ids)),
+        np.array(trec),
+        time.perf_counter() - t_wall,
+        counter.as_dict(),
+        min_sep,
+    )
+
+
+def evaluate(res: ScenarioResult, window: float = JUDGE_WINDOW) -> dict[str, Any]:
+    """The acceptance verdict of a run on its last ``window`` s (after settling; issue 13).
+
+    Radii and gaps about the target's true position at each sample; the team flying through the
+    whole window.  Unicycle: every radius within 2 % of 2V/(pi k) and every gap within 2 deg of
+    360/n; MAV: radius within 10 % and gaps within 10 % of 360/n.  ``settled_s``: from when on every
+    sample (after the last event) stays within the tolerances (None: not by the end).
+    """
+    acc = ACCEPT[res.spec.model]
+    t1 = float(res.times[-1])
+    last_event = max([e.t for e in res.spec.events], default=0.0)
+    m_all = res.times >= last_event + RECORD_PERIOD - 1e-9
+    ok_all = np.all(np.isfinite(res.positions[m_all, :, 0]), axis=0)
+    idx = np.flatnonzero(ok_all)
+    n = len(idx)
+    rel = res.positions[m_all][:, idx] - res.target[m_all][:, None, :]
+    r = np.hypot(rel[..., 0], rel[..., 1])
+    rad_err = np.max(np.abs(r / res.r_pred - 1.0), axis=1) if n else np.full(m_all.sum(), np.inf)
+    if n >= 2:
+        ang = np.sort(np.mod(np.arctan2(rel[..., 1], rel[..., 0]), 2.0 * math.pi), axis=1)
+        gaps = np.degrees(np.diff(np.concatenate([ang, ang[:, :1] + 2.0 * math.pi], axis=1), axis=1))
+        gap_err = np.max(np.abs(gaps - 360.0 / n), axis=1)
+    else:
+        gap_err = np.zeros(m_all.sum())
+    gap_tol = acc["gap_deg"] if acc["gap_deg"] is not None else acc["gap_rel"] * 360.0 / max(n, 1)
+    ok = (rad_err <= acc["radius"]) & (gap_err <= gap_tol)
+    tt = res.times[m_all]
+    last = tt >= t1 - window - 1e-9
+    bad = np.flatnonzero(~ok)
+    settled = 0.0 if bad.size == 0 else (None if bad[-1] == ok.size - 1 else float(tt[bad[-1] + 1] - tt[0]))
+    return {
+        "passed": bool(n >= 1 and ok[last].all()),
+        "n_final": n,
+        "max_radius_error_pct": float(100 * rad_err[last].max()),
+        "max_gap_error_deg": float(gap_err[last].max()),
+        "gap_tolerance_deg": float(gap_tol),
+        "settled_s": settled,
+        "wall_s": round(res.wall_s, 1),
+        "interventions": res.interventions.get("interventions"),
+        "min_separation_m": None if not math.isfinite(res.min_separation_m) else round(res.min_separation_m, 1),
+    }
+
+
+# ----------------------------------------------------------------------------- random scenarios (campaigns)
+@dataclass(frozen=True)
+class Ranges:
+    """Ranges a campaign draws from (uniform; the whole claim space of issue 13 by default)."""
+
+    n: tuple[int, int] = (2, 20)
+    rho: tuple[float, float] = (0.5, 5.0)
+    wind: tuple[float, float] = (0.0, 4.0)  # m/s, direction uniform over 360 deg
+    target_speed: tuple[float, float] = (0.0, 3.0)  # m/s, straight / circle / waypoints at random
+    sigma_deg: tuple[float, float] = (0.0, 0.0)
+    events: bool = True  # one removal and one addition at random times
+
+
+def random_scenario(seed: int, model: str = "unicycle", ranges: Ranges = Ranges(), **overrides: Any) -> ScenarioSpec:
+    """Draw one scenario over ``ranges`` (reproducible from ``seed``).
+
+    Sizing (not narrowing): the unicycle flies V = 15 m/s, k = 0.1 (R = 95.5 m); the MAV V = 15 m/s
+    and R = max(100 m, the radius whose neighbour spacing 2R sin(pi/n_max) is 1.5 x (safety radius +
+    margin)), so that an evenly spaced ring is not itself a separation conflict.  Events: a removal
+    at ~1/4 and an addition at ~1/2 of the run, the rest to settle.  Durations: unicycle 1800 s,
+    MAV 600 s (override ``duration``).
+    """
+    rng = np.random.default_rng(10_000 + seed)
+    n = int(rng.integers(ranges.n[0], ranges.n[1] + 1))
+    rho = float(rng.uniform(*ranges.rho))
+    ws, wd = float(rng.uniform(*ranges.wind)), float(rng.uniform(0.0, 2.0 * math.pi))
+    vs = float(rng.uniform(*ranges.target_speed))
+    kind = ("constant", "circle", "waypoints")[int(rng.integers(3))] if vs > 0.0 else "static"
+    hdg = float(rng.uniform(-math.pi, math.pi))
+    if kind == "circle":
+        target = TargetMotion("circle", vs, hdg, float(rng.choice([-1.0, 1.0]) * rng.uniform(150.0, 600.0)))
+    elif kind == "waypoints":
+        pts, q, h = [], np.zeros(2), hdg
+        for _ in range(4):
+            h += rng.uniform(-math.pi / 2, math.pi / 2)
+            q = q + rng.uniform(300.0, 800.0) * np.array([math.cos(h), math.sin(h)])
+            pts.append((float(q[0]), float(q[1])))
+        target = TargetMotion("waypoints", vs, hdg, waypoints=tuple(pts))
+    else:
+        target = TargetMotion(kind, vs, hdg)
+    duration = float(overrides.pop("duration", 1800.0 if model == "unicycle" else 600.0))
+    events: tuple[TeamEvent, ...] = ()
+    n_max = n
+    if ranges.events and n >= 2:
+        t_rm = float(rng.uniform(0.2, 0.3) * duration)
+        t_add = float(rng.uniform(0.4, 0.5) * duration)
+        events = (TeamEvent(t_rm, "remove"), TeamEvent(t_add, "add"))
+    sigma = float(rng.uniform(*ranges.sigma_deg))
+    kw: dict[str, Any] = {}
+    if model == "mav":
+        margin = PredictiveConfig().margin
+        kw["R"] = max(100.0, 1.5 * (SAFETY_RADIUS + margin) / (2.0 * math.sin(math.pi / max(n_max, 2))))
+    else:
+        kw["k"] = UNI_K
+    spec = dict(
+        n=n, rho=rho, wind=(ws * math.cos(wd), ws * math.sin(wd)), target=target, events=events,
+        sigma_deg=sigma, model=model, seed=seed, duration=duration, **kw,
+    )  # fmt: skip
+    spec.update(overrides)
+    return ScenarioSpec(**spec)
+
+
+def describe(spec: ScenarioSpec) -> str:
+    w = math.hypot(*spec.wind)
+    wd = math.degrees(math.atan2(spec.wind[1], spec.wind[0])) % 360
+    ev = ",".join(f"{e.kind}@{e.t:.0f}" for e in spec.events) or "-"
+    return (
+        f"n={spec.n} rho={spec.rho:.2f} R={spec.r_pred:.0f} wind={w:.1f}@{wd:.0f} "
+        f"target={spec.target.kind}:{spec.target.speed:.1f} events={ev}"
+    )
+
+
+def _target_from_args(a: argparse.Namespace) -> TargetMotion:
+    if a.target == "static":
+        return TargetMotion("static", start=tuple(a.target_start))
+    hdg = math.radians(a.target_heading_deg)
+    if a.target == "constant":
+        return TargetMotion("constant", a.target_speed, hdg, start=tuple(a.target_start))
+    if a.target == "circle":
+        return TargetMotion("circle", a.target_speed, hdg, a.target_radius, start=tuple(a.target_start))
+    pts = tuple((float(x), float(y)) for x, y in (p.split(",") for p in a.waypoints))
+    return TargetMotion("waypoints", a.target_speed, hdg, start=tuple(a.target_start), waypoints=pts)
+
+
+def _event_from_arg(text: str) -> TeamEvent:
+    kind, _, rest = text.partition("@")
+    t, _, vid = rest.partition(":")
+    return TeamEvent(float(t), kind, vid)
+
+
+def scenario_main(argv: Sequence[str]) -> int:
+    """``bearing_circular.py run [options]``: one scenario, its verdict as JSON (and an optional figure)."""
+    ap = argparse.ArgumentParser(prog="bearing_circular.py run", description="one seed-002 scenario (issue 13)")
+    ap.add_argument("--model", choices=MODELS, default="unicycle")
+    ap.add_argument("-n", type=int, default=5, help="team size at the start")
+    ap.add_argument("--speed", type=float, default=15.0, help="V, m/s")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("-k", type=float, help="law gain, 1/s (R = 2V/(pi k))")
+    g.add_argument("-R", type=float, help="circle radius, m (sets k)")
+    ap.add_argument("--rho", type=float, default=2.0)
+    ap.add_argument("--wind", type=float, nargs=2, default=(0.0, 0.0), metavar=("EAST", "NORTH"), help="m/s")
+    ap.add_argument("--target", choices=TARGET_KINDS, default="static")
+    ap.add_argument("--target-speed", type=float, default=0.0, help="m/s")
+    ap.add_argument("--target-heading-deg", type=float, default=0.0)
+    ap.add_argument("--target-radius", type=float, default=300.0, help="m (circle; < 0 clockwise)")
+    ap.add_argument("--target-start", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"))
+    ap.add_argument("--waypoints", nargs="*", default=[], metavar="X,Y")
+    ap.add_argument("--event", action="append", default=[], metavar="KIND@T[:VID]", help="remove@300, add@600:uav9")
+    ap.add_argument("--sigma-deg", type=float, default=0.0, help="bearing noise, deg")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--duration", type=float, default=1500.0, help="s")
+    ap.add_argument(
+        "--target-velocity",
+        choices=TARGET_VELOCITY_SOURCES,
+        help='default "true"; "fused" with --random (as the campaign)',
+    )
+    ap.add_argument("--bearing-period", type=float, default=BEARING_PERIOD)
+    ap.add_argument("--bearing-hold", choices=("foh", "hold"), default="foh")
+    ap.add_argument("--no-filter", action="store_true", help="MAV: separation filter off")
+    ap.add_argument("--law", action="append", default=[], metavar="NAME=VALUE", help="a law parameter")
+    ap.add_argument("--random", type=int, metavar="SEED", help="draw the scenario like the campaign does")
+    ap.add_argument("--plot", type=Path, help="write a top view and the radii to this PNG")
+    a = ap.parse_args(list(argv))
+    law = tuple((k, float(v)) for k, v in (x.split("=", 1) for x in a.law))
+    if a.random is not None:
+        spec = random_scenario(a.random, a.model, target_velocity=a.target_velocity or "fused", filter=not a.no_filter)
+    else:
+        spec = ScenarioSpec(
+            n=a.n, speed=a.speed, k=a.k, R=a.R, rho=a.rho, wind=tuple(a.wind), target=_target_from_args(a),
+            events=tuple(_event_from_arg(e) for e in a.event), sigma_deg=a.sigma_deg, model=a.model, seed=a.seed,
+            duration=a.duration, target_velocity=a.target_velocity or "true", bearing_period=a.bearing_period,
+            bearing_hold=a.bearing_hold, law=law, filter=not a.no_filter,
+        )  # fmt: skip
+    res = run_scenario(spec)
+    out = {"scenario": describe(spec), "spec": spec.to_dict(), "verdict": evaluate(res)}
+    print(json.dumps(_jsonable(out), indent=2))
+    if a.plot:
+        plot_scenario(res, a.plot)
+    return 0
+
+
+def plot_scenario(res: ScenarioResult, path: Path) -> None:
+    fig = _new_figure(figsize=(12, 5), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for j in range(len(res.ids)):
+        xy = res.positions[:, j]
+        ok = np.isfinite(xy[:, 0])
+        if ok.any():
+            ax1.plot(xy[ok, 0], xy[ok, 1], lw=0.5, color=f"C{j % 10}")
+            rel = xy - res.target
+            ax2.plot(res.times[ok], np.hypot(rel[ok, 0], rel[ok, 1]), lw=0.6, color=f"C{j % 10}")
+    ax1.plot(res.target[:, 0], res.target[:, 1], "k-", lw=1.0)
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.set_title(describe(res.spec), fontsize=8)
+    ax2.axhline(res.r_pred, color="k", ls="--", lw=0.8)
+    ax2.set_ylim(0.0, 3.0 * res.r_pred)
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("distance to the target [m]")
+    fig.savefig(path, dpi=100)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["run"]:
+        return scenario_main(argv[1:])
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n", 1)[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
     ap.add_argument("--no-mav", action="store_true", help="skip the JSBSim runs (the unicycle part takes ~2 min)")

@@ -308,10 +308,18 @@ def run_experiments() -> tuple[list[Claim], dict[str, Any]]:
     for topo in ("wedge", "chain", "chain2"):
         f10 = generate_framework(10, SPACING, seed=1, topology=topo)
         p = f10.params()
-        r = _run(p, f10, seconds=300.0)
+        verdict = p.validation
+        # run even a refused spec (the single chain fails the transient-growth limit) to show why
+        r = _run(p, f10, seconds=300.0, force=not verdict.ok)
         frame_runs[topo] = (f10, r)
+        e = r.errors.max(axis=1)
         frame[topo] = {
-            **_validation_metrics(p.validation),
+            **_validation_metrics(verdict),
+            "validator_message": verdict.message(),
+            "time_constant_s": verdict.time_constant,
+            "transient_growth": verdict.transient_growth,
+            "peak_position_error_m": float(np.nanmax(e)),
+            "initial_position_error_m": float(e[0]),
             "links_per_uav": sorted({int(x) for x in (f10.adjacency[:-1] > 0).sum(axis=1)}),
             **_conv(r),
         }

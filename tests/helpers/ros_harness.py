@@ -33,6 +33,8 @@ class NodeProcess:
     log: Path
     proc: subprocess.Popen
     pgid: int = field(init=False)
+    stop_grace: float = 5.0  # s between SIGTERM and SIGKILL at teardown
+    child_logs: Path | None = None  # a supervisor's directory of per-process logs (for the report)
 
     def __post_init__(self) -> None:
         self.pgid = self.proc.pid  # start_new_session=True: the child leads its own group
@@ -120,7 +122,7 @@ class Launcher:
 
     def stop_all(self) -> None:
         for p in reversed(self.procs):
-            p.stop()
+            p.stop(p.stop_grace)
 
     def report(self) -> str:
         """Every process's command, exit status and output (for a failing test)."""
@@ -128,6 +130,8 @@ class Launcher:
         for p in self.procs:
             rc = p.proc.poll()
             out.append(f"===== {p.name}: {' '.join(p.cmd)} (exit {rc})\n{p.output()[-6000:]}")
+            for f in sorted(p.child_logs.glob("*.log")) if p.child_logs else ():
+                out.append(f"----- {p.name}/{f.name}\n{f.read_text(errors='replace')[-3000:]}")
         return "\n".join(out)
 
 
@@ -135,12 +139,10 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def wait_until_team_listens(probe: TestNode, vehicles: list[str], timeout: float = 180.0) -> None:
-    """Before a lockstep simulator starts: every vehicle's level-2 agents listen.
+    """Every vehicle's level-2 agents listen (a subscriber on formation/command and mission/task).
 
-    Lockstep waits for vehicle control only; level-2 agents still starting would let simulated time run
-    while their vehicles hold (more so in a fresh clone on two cores, where every import compiles).
-    Ready = a subscriber on each vehicle's formation/command (obstacle avoidance) and mission/task (local
-    mission planning).
+    For tests that start level 2 without the bring-up (which waits for this, and more, itself before it starts
+    the simulator).
     """
     from uav_team_common import names
 
@@ -155,21 +157,72 @@ def wait_until_team_listens(probe: TestNode, vehicles: list[str], timeout: float
     probe.spin_until(ready, timeout, f"the level-2 agents of {', '.join(vehicles)} to listen")
 
 
-def start_pair_team(launcher: Launcher, real_time_factor: float = 1.0, mission: str = "pair_mission.yaml") -> None:
-    """The two-MAV test team (tests/data/pair*.yaml): sim_bridge, level-1/2 stacks, mission planning of `mission`."""
-    sim_time = ("-p", "use_sim_time:=true")
-    launcher.run(
-        "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={DATA / 'pair.yaml'}",
-        "-p", f"real_time_factor:={real_time_factor}", name="sim",
+def start_team(launcher: Launcher, teamfile: str | Path = "default", *options: str, name: str = "team") -> NodeProcess:
+    """A whole team through the bring-up: ``ros2 run uav_team_bringup team TEAMFILE [options]``.
+
+    The supervisor starts every process of the team file (each logs to <launcher logs>/<name>/<process>.log),
+    waits until the team listens, then starts the simulator; it writes its events (started, ready, died,
+    rejoined, ...) as JSON lines to <launcher logs>/<name>/events.jsonl. At teardown the launcher's SIGTERM
+    makes it stop every process it started.
+    """
+    logs = launcher.log_dir / name
+    args = (str(teamfile), "--logs", str(logs), "--events", str(logs / "events.jsonl"), *options)
+    p = launcher.run("uav_team_bringup", "team", args=args, name=name)
+    p.stop_grace = 15.0  # the supervisor's own stop_grace (5 s) for its processes, and margin
+    p.child_logs = logs
+    return p
+
+
+def wait_until_simulating(team: NodeProcess, timeout: float = 300.0) -> None:
+    """Until the team's simulator publishes /clock (the supervisor's "ready" event of sim): the team listens and
+    the simulation runs. Raises with the supervisor's output if the team ends or `timeout` s pass first."""
+    deadline = time.monotonic() + timeout
+    while not any(e["event"] == "ready" and e.get("name") == "sim" for e in team_events(team)):
+        if team.proc.poll() is not None:
+            raise RuntimeError(f"the team ended (status {team.proc.returncode}) before simulating:\n{team.output()}")
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout:g} s waiting for the team to simulate:\n{team.output()}")
+        time.sleep(0.1)
+
+
+def team_events(team: NodeProcess) -> list[dict]:
+    """The supervision events a `start_team` supervisor has written so far."""
+    import json
+
+    f = (team.child_logs or Path("/nonexistent")) / "events.jsonl"
+    try:
+        lines = f.read_text().splitlines()
+    except OSError:
+        return []
+    return [json.loads(x) for x in lines if x.strip().endswith("}")]
+
+
+def team_output(launcher: Launcher, process: str, team: str = "team") -> str:
+    """The log so far of one process (e.g. "level1") of the `start_team` supervisor named `team`."""
+    try:
+        return (launcher.log_dir / team / f"{process}.log").read_text(errors="replace")
+    except OSError:
+        return ""
+
+
+def start_pair_team(
+    launcher: Launcher,
+    real_time_factor: float = 1.0,
+    mission: str = "pair_mission.yaml",
+    *options: str,
+    network: bool = False,
+    scenario: str | Path = DATA / "pair.yaml",
+) -> NodeProcess:
+    """The two-MAV test team (tests/data/pair*.yaml) through the bring-up: level-1/2 stacks, mission planning of
+    `mission` (and the network emulator with `network`), then the simulator in real time at `real_time_factor`.
+    Returns once the simulator runs (the team's start-up, slow on a loaded machine, is not part of a test's waits).
+    """
+    team = start_team(
+        launcher, "default", "--scenario", str(scenario), "--mission", str(DATA / mission),
+        "--rtf", repr(real_time_factor), "--set", f"levels.network={'true' if network else 'false'}", *options,
     )  # fmt: skip
-    launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level1_stack")
-    launcher.run(
-        "uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level2_stack"
-    )
-    launcher.run(
-        "uav_level3_planning", "mission_planning_agent", *sim_time,
-        "-p", f"mission_file:={DATA / mission}", name="l3",
-    )  # fmt: skip
+    wait_until_simulating(team)
+    return team
 
 
 class TestNode:

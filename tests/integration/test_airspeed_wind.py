@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from helpers.ros_harness import DATA
+from helpers.ros_harness import DATA, start_pair_team
 
 
 def _t(stamp) -> float:
@@ -25,16 +25,7 @@ def _start_windy_pair(launcher, tmp_path) -> None:
     text = (DATA / "pair.yaml").read_text().replace("duration: 0.0", "duration: 0.0\nwind: [4.0, 0.0, 0.0]")
     assert "wind: [4.0" in text
     scenario.write_text(text)
-    sim_time = ("-p", "use_sim_time:=true")
-    launcher.run("uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={scenario}", name="sim")
-    launcher.run("uav_level1_vehicle", "level1_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level1_stack")
-    launcher.run(
-        "uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", "uav1,uav2"), name="level2_stack"
-    )
-    launcher.run(
-        "uav_level3_planning", "mission_planning_agent", *sim_time,
-        "-p", f"mission_file:={DATA / 'pair_mission.yaml'}", name="l3",
-    )  # fmt: skip
+    start_pair_team(launcher, scenario=scenario)
 
 
 def test_airspeed_is_finite_and_within_a_metre_per_second_of_truth_in_wind_and_fdi_stays_quiet(

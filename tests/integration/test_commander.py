@@ -52,4 +52,5 @@ def test_submit_review_approve_watch_abort(launcher, probe):
     ab = _commander("abort")
     assert ab.returncode == 0 and "aborted" in ab.stdout, ab.stdout + ab.stderr
     probe.spin_until(lambda: any(p.state == TeamPlan.STATE_ABORTED for p in plans), 10.0, "the aborted plan")
-    probe.spin_until(lambda: any(t.tasks and t.tasks[0].type == "return" for t in tasks), 10.0, "uav1's return task")
+    # cancel = stop and hold (docs/console.md): uav1's last assignment has no task, which level 2 flies as hold
+    probe.spin_until(lambda: tasks and not tasks[-1].tasks, 10.0, "uav1's assignment without tasks (hold)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from helpers.ros_harness import start_pair_team
+from helpers.ros_harness import start_pair_team, team_output
 
 
 def _t(stamp) -> float:
@@ -13,7 +13,7 @@ def _t(stamp) -> float:
 
 def _setpoints_from(launcher, vid: str, source: str) -> int:
     """How often vehicle control of `vid` switched its setpoints to `source` (its log is its record of orders)."""
-    text = next(p for p in launcher.procs if p.name == "level1_stack").output()
+    text = team_output(launcher, "level1")
     return len(re.findall(rf"{vid}\.vehicle_control_agent\]: setpoints now from {source} ", text))
 
 

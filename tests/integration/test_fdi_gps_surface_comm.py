@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 
-from helpers.ros_harness import start_pair_team
+from helpers.ros_harness import start_pair_team, team_output
 
 
 def _t(stamp) -> float:
@@ -32,12 +32,12 @@ def _first(box, fault: int, active: bool = True):
 
 def _setpoints_from(launcher, vid: str, source: str) -> int:
     """How often vehicle control of `vid` switched its setpoints to `source` (its log is its record of orders)."""
-    text = next(p for p in launcher.procs if p.name == "level1_stack").output()
+    text = team_output(launcher, "level1")
     return len(re.findall(rf"{vid}\.vehicle_control_agent\]: setpoints now from {source} ", text))
 
 
 def _orders_accepted(launcher, vid: str, order: str) -> int:
-    text = next(p for p in launcher.procs if p.name == "level1_stack").output()
+    text = team_output(launcher, "level1")
     return len(re.findall(rf"{vid}\.vehicle_control_agent\]: order {order}: accepted", text))
 
 
@@ -118,9 +118,7 @@ def test_a_stuck_aileron_is_identified_then_return_and_comm_loss_is_flagged_in_d
     from uav_team_common import names
     from uav_team_msgs.msg import FaultReport
 
-    start_pair_team(launcher)
-    launcher.run("uav_sim_bridge", "network_emulator", "-p", "use_sim_time:=true", "-p", "vehicles:=[uav1, uav2]",
-                 name="net")  # fmt: skip
+    start_pair_team(launcher, network=True)
     detected = {
         v: probe.subscribe(FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), names.EVENT_QOS)
         for v in ("uav1", "uav2")

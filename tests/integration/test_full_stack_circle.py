@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers.ros_harness import wait_until_team_listens
+from helpers.ros_harness import start_team
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "uav_sim_bridge" / "scenarios" / "circle5.yaml"
 MISSION = REPO / "uav_level3_planning" / "missions" / "orbit_t1.yaml"
+TEAM = REPO / "uav_team_bringup" / "teams" / "circle5.yaml"
 
 
 @pytest.mark.scenario
@@ -32,37 +33,20 @@ def test_five_mavs_encircle_the_target_evenly_at_the_predicted_radius(launcher, 
     f = load_mission(MISSION).tasks[0].formation
     r_pred = predicted_radius(f.airspeed, gain_for_radius(f.airspeed, f.radius))
     ids = scenario.vehicle_ids()
-    vehicles = ",".join(ids)
-    sim_time = ("-p", "use_sim_time:=true")
     truth = probe.subscribe(TrackArray, SIM_GROUND_TRUTH, SENSOR_QOS)
     alarms = [probe.subscribe(FaultReport, vehicle_topic(v, FDI_FAULTS), EVENT_QOS) for v in ids]
-    # The team network (as scripts/start_team.sh runs it): without it no vehicle hears the others, the neighbour
-    # tables stay empty and the separation filter sees only what the 150 m detector shows.
-    launcher.run("uav_sim_bridge", "network_emulator", *sim_time, "-p", f"vehicles:=[{vehicles}]", name="network")
-    launcher.run(
-        "uav_level1_vehicle",
-        "level1_stack",
-        *sim_time,
-        "-p",
-        "lockstep_guidance_lag:=0.3",
-        args=("--vehicles", vehicles),
-        name="level1",
-    )  # fmt: skip  (lockstep pacing: a lagging level 2 slows the run instead of flying stale guidance)
-    launcher.run("uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", vehicles), name="level2")
-    launcher.run(
-        "uav_level3_planning", "mission_planning_agent", *sim_time, "-p", f"mission_file:={MISSION}", name="level3"
-    )
-    wait_until_team_listens(probe, ids)
-    sim = launcher.run(
-        "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
-    )
+    # The team as scripts/demo.sh --circle flies it (uav_team_bringup/teams/circle5.yaml): the network emulator
+    # (without it no vehicle hears the others, the neighbour tables stay empty and the separation filter sees only
+    # what the 150 m detector shows), level 1 and 2, mission planning, lockstep; the simulator starts once the
+    # team listens.
+    team = start_team(launcher, TEAM, "--scenario", str(SCENARIO), "--mission", str(MISSION))
 
     # 400 s simulated take 160 s of wall time on a quiet 2-core machine and ~640 s at load 8 (RTF 0.63); the
     # bound stays under pytest-timeout's 900 s so a slow run fails with this message.
     probe.spin_until(
-        lambda: sim.proc.poll() is not None, timeout=840.0, what=f"the {scenario.duration:g} s lockstep run to end"
+        lambda: team.proc.poll() is not None, timeout=840.0, what=f"the {scenario.duration:g} s lockstep run to end"
     )
-    assert sim.proc.returncode == 0, sim.output()[-3000:]
+    assert team.proc.returncode == 0, launcher.report()[-6000:]
     probe.spin_for(0.5)
 
     samples = {}

@@ -504,15 +504,26 @@ def test_random_bytes_and_malformed_frames_at_the_bridges_port_crash_nothing_and
             None,
             lambda: (
                 autopilot()
-                or ((d := p.link_diag()) and int(d["rx_datagrams"]) - int(base_diag["rx_datagrams"]) >= 1000 and d)
+                or (
+                    (d := p.link_diag())
+                    and int(d["rx_datagrams"]) + int(d["foreign_sources_dropped"]) - int(base_diag["rx_datagrams"])
+                    >= 1000
+                    and d
+                )
             ),
             20.0,
             "the garbage counted",
         )
         assert bridge.alive(), "the bridge survived"
         bad = (int(d["bad_crc"]) + int(d["bad_data"])) - (int(base_diag["bad_crc"]) + int(base_diag["bad_data"]))
-        print(f"bridge counted {d['bad_crc']} bad CRC, {d['bad_data']} other garbage, {d['foreign_messages']} foreign")
-        assert bad >= 1000 and int(d["bad_crc"]) >= 400 and int(d["foreign_messages"]) >= 1
+        dropped = int(d["foreign_sources_dropped"])
+        print(
+            f"bridge counted {d['bad_crc']} bad CRC, {d['bad_data']} other garbage, {d['foreign_messages']} foreign; "
+            f"{dropped} datagrams from the stranger's address dropped before parsing"
+        )
+        # the stranger's half never reaches the parser (the link keeps its autopilot's address); the autopilot
+        # address's half is parsed and counted as garbage
+        assert dropped >= 500 and bad >= 450 and int(d["bad_crc"]) >= 150
         assert d["link_ok"] == "True" and d["link_losses"] == "0"
         # nothing acted on: the state the bridge reports never changed, and it sent no flight command
         during = p.status[n_status:]

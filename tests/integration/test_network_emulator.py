@@ -201,7 +201,7 @@ def test_range_cuts_links_and_a_partition_set_at_run_time_splits_the_team(launch
     bad = _set(probe, client, partitions="uav1||uav3")
     assert not bad.successful and "empty vehicle id" in bad.reason
     fixed = _set(probe, client, seed=5)
-    assert not fixed.successful and "only at start" in fixed.reason
+    assert not fixed.successful and "read-only" in fixed.reason
 
     assert _set(probe, client, partitions="", range=0.0).successful
     assert heard(200) == {(s, r) for s in LINE for r in LINE if s != r}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -83,7 +84,12 @@ def _fly(launcher, probe, tmp_path, via_mavlink: bool) -> dict:
         # The probe hearing the status does not mean vehicle control has: wait until the agent says it knows the
         # type (it refuses orders that need the envelope until then).
         probe.spin_until(lambda: "vehicle model '" in vc.output(), 30.0, f"{kind}: vehicle control learns the type")
-        res = probe.call(VehicleCommand, names.vehicle_topic("uav1", names.VEHICLE_COMMAND_SRV), req, timeout=30.0)
+        srv = names.vehicle_topic("uav1", names.VEHICLE_COMMAND_SRV)
+        res = probe.call(VehicleCommand, srv, req, timeout=30.0)
+        deadline = time.monotonic() + 30.0  # on a loaded machine the first state may reach vehicle control later
+        while not res.accepted and "no state estimate yet" in res.message and time.monotonic() < deadline:
+            probe.spin_for(0.5)
+            res = probe.call(VehicleCommand, srv, req, timeout=30.0)
         assert res.accepted, (kind, kw, res.message)
 
     out: dict = {}

@@ -18,8 +18,6 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 
-import pytest
-
 from helpers.ros_harness import start_pair_team
 
 SIM = ("-p", "use_sim_time:=true")
@@ -49,6 +47,7 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     from uav_team_msgs.msg import GuidanceCommand, TaskStatus
 
     out = tmp_path / "run" / "team.mcap"
+    wall_start = time.time_ns()
     rec = launcher.run(
         "uav_sim_bridge", "recorder", *SIM, "-p", f"output:={out}", "-p", "discovery_period:=0.5", name="recorder"
     )
@@ -85,6 +84,7 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     assert not rec.output().count("Traceback"), rec.output()
 
     rec.stop()  # SIGTERM, as the launcher stops every node
+    wall_end = time.time_ns()
     assert rec.proc.returncode == 0, rec.output()
     assert "wrote" in rec.output(), rec.output()
 
@@ -92,6 +92,9 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     with out.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == "ros2"
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        start = int(meta["recording"]["wall_clock_start_ns"])
+        assert wall_start <= start <= wall_end and meta["recording"]["wall_clock_start"].startswith("20"), meta
         summary = reader.get_summary()
         assert summary is not None, "no summary: the file was not closed cleanly"
         stats = summary.statistics
@@ -130,13 +133,17 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
         assert first[f"/{v}/sim/odom"].child_frame_id == f"{v}/base_link"
         assert first[f"/{v}/mission/task"].vehicle_id == v
         assert first[f"/{v}/formation/spec"].law == "bearing_circular"
-        # publish_time is the header stamp; log_time the receive time, both on sim time.
+        # log_time (receive) and publish_time (sent) are wall clock, within the run; sim time is in the data.
         lt, pt = times[f"/{v}/state"][-1]
-        assert pt > 0 and abs(lt - pt) < 2e9, (lt, pt)
+        assert wall_start <= pt <= lt <= wall_end + 1e9, (wall_start, pt, lt, wall_end)
     assert first["/team/plan"].plan_id == "pair_orbit"
     assert {ta.vehicle_id for ta in first["/team/plan"].assignments} == set(VEHICLES)
     clock_ns = [lt for lt, _ in times["/clock"]]
     assert clock_ns == sorted(clock_ns)
+    # No zero stamps anywhere (/rosout before the first /clock included): every time is in the run.
+    every = [x for ts in times.values() for pair in ts for x in pair]
+    assert min(every) >= wall_start - 1e9 and max(every) <= wall_end + 1e9, (min(every), max(every))
+    assert len(times["/rosout"]) > 0
 
     # --- what was recorded, and what was lost (publisher sequence numbers) --------------
     single = {t for t in seen if len(probe.node.get_publishers_info_by_topic(t)) == 1}
@@ -157,15 +164,72 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     assert not poor, f"more than 10 % of the messages lost on {poor}:\n" + "\n".join(rows)
 
 
-@pytest.mark.parametrize("case", ["no output", "existing file"])
-def test_recorder_refuses_to_start_without_a_new_output_file(launcher, tmp_path, case):
-    args: tuple[str, ...] = ()
-    if case == "existing file":
-        f = tmp_path / "old.mcap"
-        f.write_bytes(b"keep me")
-        args = ("-p", f"output:={f}")
-    p = launcher.run("uav_sim_bridge", "recorder", *args, name="recorder")
+def test_recorder_refuses_to_start_without_an_output(launcher):
+    p = launcher.run("uav_sim_bridge", "recorder", name="recorder")
     assert p.wait(timeout=60.0) == 2, p.output()
-    assert "output" in p.output() or "exists" in p.output(), p.output()
-    if case == "existing file":
-        assert f.read_bytes() == b"keep me"
+    assert "output" in p.output(), p.output()
+
+
+def _messages(path) -> list:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(ch.topic, m.log_time) for _, ch, m in make_reader(f).iter_messages()]
+
+
+def test_kill_9_loses_at_most_the_last_chunk_and_a_restart_repairs_it_and_writes_a_new_file(launcher, probe, tmp_path):
+    """SIGKILL mid-recording: the finished chunks (one per flush_period) survive. The cut file is
+    repaired by `python -m uav_sim_bridge.recording recover` (and by a restarted recorder, which
+    writes a new file beside it); the repaired file opens with the standard readers."""
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import sys
+
+    from std_msgs.msg import String
+
+    from uav_sim_bridge.recording import is_complete
+
+    out = tmp_path / "k.mcap"
+    rec = launcher.run(
+        "uav_sim_bridge", "recorder", "-p", f"output:={out}", "-p", "topics:=[/k9_test]",
+        "-p", "flush_period:=0.5", "-p", "discovery_period:=0.2", name="recorder",
+    )  # fmt: skip
+    pub = probe.node.create_publisher(String, "/k9_test", 10)
+    probe.spin_until(lambda: pub.get_subscription_count() > 0, 60.0, "the recorder on /k9_test")
+    sent_at = []
+    for i in range(60):  # 3 s at 20 Hz
+        pub.publish(String(data=f"m{i}"))
+        sent_at.append(time.time_ns())
+        probe.spin_for(0.05)
+    probe.spin_for(1.0)  # at least one flush after the last message
+    os.killpg(rec.proc.pid, signal.SIGKILL)
+    rec.proc.wait(timeout=10.0)
+    assert not is_complete(out), "a killed recorder cannot have written its footer"
+
+    copy = tmp_path / "copy.mcap"
+    shutil.copy(out, copy)
+    fixed = tmp_path / "fixed.mcap"
+    r = subprocess.run(
+        [sys.executable, "-m", "uav_sim_bridge.recording", "recover", str(copy), str(fixed)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = _messages(fixed)
+    # Everything before the last flush survives; the flush period was 0.5 s and 1 s passed since the last message.
+    assert len(got) == 60, (len(got), r.stdout)
+    assert all(t > 1e18 for _, t in got)  # wall clock, no zero stamps
+
+    # A restart on the same output: the cut file is repaired in place and a new file is written.
+    rec2 = launcher.run("uav_sim_bridge", "recorder", "-p", f"output:={out}", "-p", "topics:=[/k9_test]", name="rec2")
+    new = tmp_path / "k_1.mcap"
+    probe.spin_until(lambda: "recording /k9_test" in rec2.output(), 60.0, "the restarted recorder on /k9_test")
+    probe.spin_for(1.0)  # its subscription matched (the killed one's may still linger in discovery)
+    pub.publish(String(data="after the restart"))
+    probe.spin_for(1.0)
+    rec2.stop()
+    assert rec2.proc.returncode == 0, rec2.output()
+    assert is_complete(out) and len(_messages(out)) == 60, rec2.output()
+    assert is_complete(new) and len(_messages(new)) == 1
+    assert "repaired" in rec2.output() and str(new) in rec2.output(), rec2.output()

@@ -26,11 +26,12 @@ from pathlib import Path
 
 import pytest
 
-from helpers.ros_harness import wait_until_team_listens
+from helpers.ros_harness import start_team
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "uav_sim_bridge" / "scenarios" / "recon5.yaml"
 MISSION = REPO / "uav_level3_planning" / "missions" / "recon5.yaml"
+TEAM = REPO / "uav_team_bringup" / "teams" / "recon5.yaml"
 AFTER_COMPLETION = 15.0  # s of simulated time flown after the mission completed (the orbit goes on)
 
 
@@ -48,7 +49,6 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
     wall0 = time.monotonic()
     scenario, mission = load_scenario(SCENARIO), load_mission(MISSION)
     ids = scenario.vehicle_ids()
-    vlist = ",".join(ids)
     rec = rm.RunRecord(tuple(ids), tuple(t.id for t in scenario.targets))
 
     def sub(msg_type, topic, qos, add):
@@ -63,23 +63,9 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
         sub(TaskStatus, names.vehicle_topic(v, names.MISSION_STATUS), names.COMMAND_QOS, rm.add_status)
         sub(FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), names.EVENT_QOS, rm.add_fault)
 
-    sim_time = ("-p", "use_sim_time:=true")
-    launcher.run("uav_sim_bridge", "network_emulator", *sim_time, "-p", f"vehicles:=[{vlist}]", name="network")
-    launcher.run(
-        "uav_level1_vehicle", "level1_stack", *sim_time, "-p", "lockstep_guidance_lag:=0.3",
-        args=("--vehicles", vlist), name="level1",
-    )  # fmt: skip
-    launcher.run(
-        "uav_level2_formation", "level2_stack", *sim_time, args=("--vehicles", vlist), name="level2",
-    )  # fmt: skip
-    launcher.run(
-        "uav_level3_planning", "level3_stack", *sim_time, "-p", f"mission_file:={MISSION}",
-        "-p", f"vehicles:=[{vlist}]", "-p", "position_wait:=30.0", name="level3",
-    )  # fmt: skip
-    wait_until_team_listens(probe, vlist.split(","))
-    sim = launcher.run(
-        "uav_sim_bridge", "sim_bridge", "-p", f"scenario_file:={SCENARIO}", "-p", "lockstep:=true", name="sim"
-    )
+    # The team as scripts/demo.sh flies it (uav_team_bringup/teams/recon5.yaml: network emulator, level 1 and 2,
+    # every level-3 agent, lockstep); the simulator starts once the team listens.
+    team = start_team(launcher, TEAM, "--scenario", str(SCENARIO), "--mission", str(MISSION))
 
     # Run the approved plan through the ExecuteMission action (progress feedback, result at completion).
     probe.spin_until(
@@ -99,7 +85,7 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
 
     def finished() -> bool:
         done = rm.mission_completed_at(rec)
-        return sim.proc.poll() is not None or (math.isfinite(done) and sim_t() >= done + AFTER_COMPLETION)
+        return team.proc.poll() is not None or (math.isfinite(done) and sim_t() >= done + AFTER_COMPLETION)
 
     probe.spin_until(
         finished, timeout=560.0, what=f"mission completion (or the end of the {scenario.duration:g} s run)"

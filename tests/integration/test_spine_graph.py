@@ -208,5 +208,7 @@ def test_single_agents_and_stacks_fly_the_data_path(launcher, probe, vehicle):
 
     probe.spin_until(matched, timeout=30.0, what="a setpoint flying the guidance command")
     sp = setpoints[-1]
-    assert sp.altitude == pytest.approx(100.0) and sp.airspeed == pytest.approx(15.0)
+    # The law holds the speed relative to the target at V = 15 m/s from the measured airspeed, so its airspeed
+    # command moves a little about 15; vehicle control flies it within the envelope.
+    assert sp.altitude == pytest.approx(100.0) and 0.9 * 15.0 <= sp.airspeed <= 1.1 * 15.0, sp.airspeed
     assert sp.header.stamp.sec > 0 or sp.header.stamp.nanosec > 0  # stamped on the simulator's clock

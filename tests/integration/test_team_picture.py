@@ -21,8 +21,7 @@ def test_performance_qos_and_situation_of_a_flying_pair(launcher, probe):
     from uav_team_msgs.msg import LinkQualityArray, SituationPicture, TeamPerformance, TrackArray
 
     sim_time = ("-p", "use_sim_time:=true")
-    start_pair_team(launcher)
-    launcher.run("uav_sim_bridge", "network_emulator", *sim_time, "-p", "vehicles:=[uav1, uav2]", name="net")
+    start_pair_team(launcher, network=True)
     for agent in ("performance_measurement_agent", "qos_assessment_agent", "global_situation_awareness_agent"):
         launcher.run("uav_level3_planning", agent, *sim_time, name=agent)
     truth = probe.subscribe(TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS)

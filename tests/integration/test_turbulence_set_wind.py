@@ -39,7 +39,7 @@ def test_set_wind_with_turbulence_makes_the_airspeed_fluctuate_and_a_negative_on
     rough = airspeeds_over(15.0, "15 s of flight in turbulence")
 
     bad = probe.call(SetWind, names.SET_WIND_SRV, SetWind.Request(turbulence=-1.0))
-    assert not bad.success and "sigma_w" in bad.message and "-1" in bad.message, bad.message
+    assert not bad.success and "turbulence" in bad.message and "-1" in bad.message, bad.message  # names field and value
     still = airspeeds_over(8.0, "8 s after the refused call")
 
     report = (

@@ -164,13 +164,13 @@ def _prepare_consensus(spec: SpecView, vehicle_id: str) -> Prepared:
     )
     val = params.validation
     if not val.ok:
-        raise ValueError(f"consensus spec rejected: {val.message}")
+        raise ValueError(f"consensus spec rejected: {val.message()}")
     _member_index(spec, vehicle_id)
 
     def at(t: float, nb: Neighbors, own: np.ndarray) -> ConsensusAgentParams:
         return ConsensusAgentParams(spec=params, self_id=vehicle_id, own_higher=own)
 
-    summary = f"beta={betas}, dt={spec.dt:g} s, max spectral radius {float(val.spectral_radii.max()):.4f}"
+    summary = f"beta={betas}, dt={spec.dt:g} s, {val.message()}"
     return Prepared(spec, get_law(spec.law), spec.dt, at, summary)
 
 

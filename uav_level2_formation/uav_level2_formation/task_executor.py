@@ -16,6 +16,13 @@ complete:
 | escort        | follow_guidance (level 2 formation on the escorted one)    | after `duration` s (0 = never)     |
 | return        | rtl                                                        | within `arrive_radius` of home     |
 
+A route waypoint is reached within `arrive_radius`, or once the vehicle has passed it within
+`pass_radius`: crossed the line through the waypoint square to the leg (from the previous waypoint, or
+from where the vehicle was when the task began), as ArduPilot's waypoint navigation does. A fixed wing's
+goto ends on a loiter circle about the point (level 1: 1.5 x its minimum turn radius, about 60 m for a
+zagi at 15 m/s), so it never comes within a 30 m `arrive_radius` of the point itself; going round the
+circle it crosses that line within half a turn.
+
 An empty assignment means hold. A re-plan that keeps the task in progress
 first keeps its progress: the orbit / escort clock, and the route position
 (the new route is followed from the waypoint the vehicle was heading for, if
@@ -62,6 +69,7 @@ class Order:
 @dataclass
 class TaskExecutor:
     arrive_radius: float = 30.0  # m: a waypoint counts as reached within this distance (horizontal)
+    pass_radius: float = 120.0  # m: ... or once passed (across the line square to the leg) within this distance
     orbit_radius: float = 60.0  # m: orbit radius when the task gives none
     tasks: list[TaskSpec] = field(default_factory=list)
     index: int = 0  # current task
@@ -69,6 +77,7 @@ class TaskExecutor:
     started: float | None = None  # when the current task began (its orbit / escort part)
     completed: list[str] = field(default_factory=list)
     _last: Order | None = None
+    _leg_from: tuple[float, float] | None = None  # where the vehicle was when the task's first leg began
 
     def assign(self, tasks: list[TaskSpec]) -> None:
         """A new assignment replaces the old one; a task already completed is skipped, and the task in
@@ -77,6 +86,7 @@ class TaskExecutor:
         self.tasks = [t for t in tasks if t.task_id not in self.completed]
         self.index, self._last = 0, None
         self.waypoint, self.started = 0, None
+        self._leg_from = None
         new = self.tasks[0] if self.tasks else None
         if cur is None or new is None or new.task_id != cur.task_id or new.type != cur.type:
             return
@@ -122,7 +132,9 @@ class TaskExecutor:
         done: list[str] = []
         while (t := self.current) is not None:
             if position is not None and t.type in ROUTED:
-                while self.waypoint < len(t.route) and _near(position, t.route[self.waypoint], self.arrive_radius):
+                if self._leg_from is None:
+                    self._leg_from = (position[0], position[1])
+                while self.waypoint < len(t.route) and self._reached(position, t, self.waypoint):
                     self.waypoint += 1
             finished = False
             if t.type in ("goto", "survey_area"):
@@ -143,11 +155,28 @@ class TaskExecutor:
             done.append(t.task_id)
             self.completed.append(t.task_id)
             self.index, self.waypoint, self.started = self.index + 1, 0, None
+            self._leg_from = None
         order = self._target(self.current) if self.current is not None else Order(HOLD)
         if order == self._last:
             return None, done
         self._last = order
         return order, done
+
+    def _reached(self, p: tuple[float, ...], t: TaskSpec, k: int) -> bool:
+        """Waypoint k of t's route reached: within arrive_radius, or passed within pass_radius."""
+        w = t.route[k]
+        d = math.hypot(p[0] - w[0], p[1] - w[1])
+        if d <= self.arrive_radius:
+            return True
+        if d > self.pass_radius:
+            return False
+        a = t.route[k - 1] if k > 0 else self._leg_from
+        if a is None:
+            return False
+        ux, uy = w[0] - a[0], w[1] - a[1]
+        if math.hypot(ux, uy) < _SAME_POINT:
+            return False
+        return (p[0] - w[0]) * ux + (p[1] - w[1]) * uy >= 0.0
 
 
 def _near(p: tuple[float, ...], q: tuple[float, ...], r: float) -> bool:

@@ -43,7 +43,8 @@ Origin = tuple[float, float, float]
 # Angles
 # --------------------------------------------------------------------------
 def wrap_pi(angle: float) -> float:
-    """Wrap an angle to ``[-pi, pi)`` (rad)."""
+    """Wrap an angle to ``[-pi, pi)`` (rad): MAVLink's range for yaw (ATTITUDE), unlike the (-pi, pi] of
+    `uav_team_common.geometry.wrap_pi` that the ROS side uses."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 

@@ -189,10 +189,16 @@ sender a client. So that a ground station sees them, the counts are reported in 
 STATUSTEXT (severity WARNING) to the clients, at most once a second while they grow
 (an extension: ArduPilot only counts them).
 
+SYS_STATUS reports the geofence as ArduPilot does without a fence: not present, not
+enabled, healthy (so MAVProxy announces no "fence breach"). MAVLink FTP
+(FILE_TRANSFER_PROTOCOL) is refused at once with a NAK (FileNotFound for open/list,
+UnknownCommand otherwise; ``stats.ftp_refused``), so a ground station falls back to
+PARAM_REQUEST_LIST instead of waiting for a timeout.
+
 ArduPilot behaviour left out: GCS/RC/battery failsafes, the 10 s auto-disarm on
 the ground outside LAND/RTL, RTL's climb-before-return (the intent points straight
-at the RTL point), missions, fences, the SETUP_SIGNING message (the key comes from the
-simulator's configuration).
+at the RTL point), missions, fences, FTP, the SETUP_SIGNING message (the key comes from
+the simulator's configuration).
 
 How PX4 differs (for mavlink_bridge; this endpoint does not emulate it)
 ----------------------------------------------------------------------
@@ -507,6 +513,7 @@ class EndpointStats:
     unsigned_rejected: int = 0
     bad_signature: int = 0
     replayed: int = 0
+    ftp_refused: int = 0
 
 
 @dataclass
@@ -789,6 +796,7 @@ class MavlinkVehicleEndpoint:
             unsigned_rejected=c["unsigned_rejected"],
             bad_signature=c["bad_signature"],
             replayed=c["replayed"],
+            ftp_refused=c["ftp_refused"],
         )
 
     def update_state(self, state: AircraftState, throttle: float | None = None) -> None:
@@ -1115,7 +1123,32 @@ class MavlinkVehicleEndpoint:
         mission_type = getattr(m, "mission_type", 0)
         self._send(self._mav.mission_count_encode(m.get_srcSystem(), m.get_srcComponent(), 0, mission_type))
 
+    def _on_file_transfer_protocol(self, m: Any) -> None:
+        """MAVLink FTP is not served: every request gets a NAK at once (no client waits for a timeout).
+
+        The payload (MAVLink FTP spec): seq uint16, session, opcode, size, req_opcode, burst_complete,
+        padding, offset uint32, data. Open/list requests are NAKed FileNotFound (10), others
+        UnknownCommand (7); MAVProxy then fetches parameters with PARAM_REQUEST_LIST, as it does for
+        an autopilot without FTP.
+        """
+        if not self._for_me(m.target_system):
+            return
+        req = bytes(m.payload)
+        if len(req) < 12:
+            return
+        seq = int.from_bytes(req[0:2], "little")
+        session, opcode = req[2], req[3]
+        if opcode in (0, 128, 129):  # None, ACK, NAK: nothing to answer
+            return
+        error = 10 if opcode in (3, 4, 6, 14) else 7  # List/OpenRO/Create/OpenWO: FileNotFound
+        nak = (seq + 1).to_bytes(2, "little") + bytes([session, 129, 1, opcode, 0, 0]) + bytes(4) + bytes([error])
+        self._c["ftp_refused"] += 1
+        self._send(
+            self._mav.file_transfer_protocol_encode(0, m.get_srcSystem(), m.get_srcComponent(), nak.ljust(251, b"\0"))
+        )
+
     _HANDLERS = {
+        "FILE_TRANSFER_PROTOCOL": _on_file_transfer_protocol,
         "COMMAND_LONG": _on_command_long,
         "COMMAND_INT": _on_command_int,
         "SET_MODE": _on_set_mode,
@@ -1621,6 +1654,10 @@ class MavlinkVehicleEndpoint:
     def _build_sys_status(self) -> Any:
         sensors = _SENSORS | (0 if self._multirotor else mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE)
         health = sensors if self._state is not None else sensors & ~mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        # Geofence as ArduPilot reports it without a fence (FENCE_ENABLE 0): not present, not
+        # enabled, and *healthy* (health clear = breached). MAVProxy's fence module says
+        # "fence breach" when the health bit is clear, so it must be set.
+        health |= mavlink.MAV_SYS_STATUS_GEOFENCE
         return self._mav.sys_status_encode(
             sensors, sensors, health, 0, 0xFFFF, -1, -1, 0, min(self._c["parse_errors"], 0xFFFF), 0, 0, 0, 0
         )

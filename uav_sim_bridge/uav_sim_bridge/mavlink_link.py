@@ -82,12 +82,14 @@ from uav_sim_bridge.mavlink_signing import (
     configure_outgoing,
     refresh_timestamp,
 )
+from uav_sim_bridge.mavlink_validation import MAX_ORIGIN_DISTANCE, frame_problem, sanitize
 
 __all__ = [
     "FAILSAFE_ACTIONS",
     "Command",
     "CommandManager",
     "FaultEvent",
+    "Fence",
     "LinkConfig",
     "LinkSpec",
     "LinkStats",
@@ -318,6 +320,11 @@ SETPOINT_MODES = {
 STREAM_MODES = frozenset({HOLD, HEADING_ALT_SPEED, POSITION, VELOCITY})
 NO_SETPOINT = 255  # AutopilotStatus.setpoint_mode before any setpoint
 MAX_SPEED = 150.0  # m/s: anything faster is a unit error, not an order
+MAV_CMD_GUIDED_CHANGE_SPEED = getattr(mavlink, "MAV_CMD_GUIDED_CHANGE_SPEED", 43000)
+MAV_CMD_GUIDED_CHANGE_ALTITUDE = getattr(mavlink, "MAV_CMD_GUIDED_CHANGE_ALTITUDE", 43001)
+MAV_CMD_GUIDED_CHANGE_HEADING = getattr(mavlink, "MAV_CMD_GUIDED_CHANGE_HEADING", 43002)
+GRAVITY = 9.80665
+TKOFF_ALT_MIN = 5.0  # m: the lowest ArduPlane take-off altitude the bridge sets
 AIRSPEED_STALE = 3.0  # s: a VFR_HUD airspeed older than this is unknown (NaN) in the status
 
 _NAN3 = (math.nan, math.nan, math.nan)
@@ -341,11 +348,48 @@ class Setpoint:
         return self.position[2] if math.isfinite(self.position[2]) else self.altitude
 
 
-def setpoint_problem(sp: Setpoint) -> str:
-    """'' if the setpoint can be flown, else why not (fields its mode needs that are missing or insane)."""
+@dataclass(frozen=True)
+class Fence:
+    """Where a setpoint may send a vehicle: within ``radius`` m (horizontal) of the map origin, z in [min_z, max_z] m ENU.
+
+    The bridge's last line: level 1 checks orders against the mission's geofence; this refuses what no
+    mission can mean (10,000 km away, 1e30 m) before it reaches an autopilot.
+    """
+
+    radius: float = 20000.0
+    min_z: float = -500.0
+    max_z: float = 10000.0
+
+    def problem(self, what: str, x: float, y: float, z: float) -> str:
+        if math.isfinite(x) and math.isfinite(y) and math.hypot(x, y) > self.radius:
+            return f"{what} ({x:.6g}, {y:.6g}) m is {math.hypot(x, y) / 1000.0:.6g} km from the origin, beyond the bridge's fence radius {self.radius:g} m"
+        if math.isfinite(z) and not self.min_z <= z <= self.max_z:
+            return f"{what} z = {z:.6g} m is outside the bridge's fence [{self.min_z:g}, {self.max_z:g}] m"
+        return ""
+
+
+def setpoint_problem(sp: Setpoint, fence: Fence | None = None) -> str:
+    """'' if the setpoint can be flown, else why not (fields its mode needs that are missing or insane, or beyond ``fence``)."""
     if sp.mode not in SETPOINT_MODES:
         return f"unknown mode {sp.mode}"
     name = SETPOINT_MODES[sp.mode]
+    if fence is not None:
+        x, y, z = sp.position
+        where = {POSITION: "position", TAKEOFF: "take-off point", RETURN: "return point"}.get(sp.mode)
+        if where is not None and (math.isinf(x) or math.isinf(y) or math.isinf(z)):
+            return f"{name}: {where} {sp.position} is not finite"
+        if where is not None:
+            why = fence.problem(f"{name}: {where}", x, y, z)
+            if why:
+                return why
+        if sp.mode == HEADING_ALT_SPEED:
+            why = fence.problem(f"{name}: altitude", math.nan, math.nan, sp.altitude)
+            if why:
+                return why
+        if sp.mode == TAKEOFF:
+            why = fence.problem(f"{name}: altitude", math.nan, math.nan, sp.takeoff_altitude)
+            if why:
+                return why
     if sp.mode == POSITION and not all(math.isfinite(v) for v in sp.position):
         return f"{name} needs a finite position, got {sp.position}"
     if sp.mode == VELOCITY:
@@ -544,6 +588,9 @@ class StreamOutput:
     message: Any = None
     reposition: np.ndarray | None = None
     speed: float | None = None
+    heading: tuple[float, float, float, float] | None = (
+        None  # ArduPlane GUIDED_CHANGE_*: (ENU yaw, yaw rate, airspeed, z)
+    )
 
 
 @dataclass(frozen=True)
@@ -602,7 +649,12 @@ def map_setpoint(sp: Setpoint, ctx: MappingContext, hold_point: np.ndarray | Non
                 return StreamOutput(speed=sp.airspeed)
             point = plane_target_ahead(sp, ctx.position, ctx.lookahead)
             if ctx.flavour == ARDUPILOT:
-                return StreamOutput(reposition=point, speed=sp.airspeed)
+                # GUIDED_CHANGE_HEADING / _ALTITUDE where the autopilot has them (the link falls back to the
+                # DO_REPOSITION point ahead where it answers UNSUPPORTED)
+                rate = sp.yaw_rate if math.isfinite(sp.yaw_rate) else 0.0
+                return StreamOutput(
+                    reposition=point, speed=sp.airspeed, heading=(sp.yaw, rate, sp.airspeed, sp.altitude)
+                )
             return StreamOutput(
                 message=position_target_global(ctx.target, ctx.time_ms, point, ctx.origin), speed=sp.airspeed
             )
@@ -848,6 +900,7 @@ class Telemetry:
     ekf_time: float = -math.inf
     home: tuple[int, int, int] | None = None
     statustext: deque = field(default_factory=lambda: deque(maxlen=10))
+    params: dict = field(default_factory=dict)  # PARAM_VALUE: name -> (value, link time)
 
     @property
     def armed(self) -> bool:
@@ -878,6 +931,8 @@ class LinkStats:
     setpoints_rejected: int = 0
     setpoints_latched: int = 0
     link_losses: int = 0
+    unsigned_before_setup: int = 0  # accepted unsigned from the autopilot before SETUP_SIGNING took
+    implausible: int = 0  # frames from the autopilot with fields outside physical ranges (dropped)
     _last: tuple[float, int, int] | None = None
 
     def rates(self, now: float) -> tuple[float, float]:
@@ -953,9 +1008,13 @@ class LinkConfig:
     max_climb_rate: float = 3.0
     plane_lookahead: float = 300.0
     reposition_period: float = 1.0
+    heading_latency: float = 0.25  # s: state-to-command latency of the ground side the fixed-wing heading lead covers
     ready_log_period: float = 10.0
     datagram: bool = True
     signing: SigningConfig | None = None
+    fence: Fence = field(default_factory=Fence)
+    signing_setup: bool = False  # send the key to the autopilot with SETUP_SIGNING (a trusted link only)
+    max_origin_distance: float = MAX_ORIGIN_DISTANCE  # m: received positions farther from the origin are dropped
 
     def __post_init__(self) -> None:
         if self.link_loss_action not in FAILSAFE_ACTIONS:
@@ -971,7 +1030,7 @@ class LinkConfig:
 _WANTED = (
     ("GLOBAL_POSITION_INT", mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, "fast", True),
     ("ATTITUDE", mavlink.MAVLINK_MSG_ID_ATTITUDE, "fast", True),
-    ("GPS_RAW_INT", mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, "slow", True),
+    ("GPS_RAW_INT", mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, "fast", True),  # sensing: GPS silence > 2 s = loss
     ("SYS_STATUS", mavlink.MAVLINK_MSG_ID_SYS_STATUS, "slow", True),
     ("LOCAL_POSITION_NED", mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, "fast", False),
     ("VFR_HUD", mavlink.MAVLINK_MSG_ID_VFR_HUD, "slow", False),
@@ -986,6 +1045,7 @@ _STREAMS = (
     (mavlink.MAV_DATA_STREAM_EXTRA2, "slow"),
     (mavlink.MAV_DATA_STREAM_EXTRA3, "slow"),
 )
+_PARAM_NAME = re.compile(r"^[A-Z0-9_]{1,16}$")
 _STATUSTEXT_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn", 5: "info", 6: "info", 7: "debug"}
 
 
@@ -1061,6 +1121,13 @@ class MavlinkLink:
         self._hold_point: np.ndarray | None = None
         self._speed_sent: float | None = None
         self._next_reposition = -math.inf
+        self._autopilot_signs = False  # signing_setup: a frame signed with our key came from the autopilot
+        self._setup_first = 0.0
+        self._next_setup = -math.inf
+        self._heading_commands = True
+        self._clock_ref: tuple[int, float] | None = None
+        self.clock_rate = 1.0  # autopilot seconds per link second (ATTITUDE.time_boot_ms)  # ArduPlane GUIDED_CHANGE_HEADING / _ALTITUDE until refused as unsupported
+        self._altitude_sent: tuple[float, float] | None = None  # (ENU z, link time)
         self._latched_mode: int | None = None
         self._failsafe_pending = False
         self._throttle_log: dict[str, float] = {}
@@ -1153,8 +1220,21 @@ class MavlinkLink:
     def _signature_ok(self, msg: Any) -> bool:
         assert self._verifier is not None
         verdict = self._verifier.check(msg.get_msgbuf())
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
         if verdict.accepted:
+            if self.cfg.signing_setup and not self._autopilot_signs and src == self._target:
+                self._autopilot_signs = True
+                self._log(
+                    "info",
+                    f"the autopilot signs its frames with our key {self._now - self._setup_first:.1f} s after "
+                    "SETUP_SIGNING: unsigned frames are refused from now on",
+                )
             return True
+        if verdict == Verdict.UNSIGNED and self.cfg.signing_setup and not self._autopilot_signs:
+            # Before SETUP_SIGNING has taken: the autopilot cannot sign yet (only its frames count as such).
+            if self._target is None or src == self._target:
+                self.stats.unsigned_before_setup += 1
+                return True
         if verdict in (Verdict.UNSIGNED, Verdict.MALFORMED):
             self.stats.unsigned_rejected += 1
         elif verdict == Verdict.BAD_SIGNATURE:
@@ -1186,6 +1266,16 @@ class MavlinkLink:
         self._count_sequence(msg.get_seq())
         handler = self._HANDLERS.get(mtype)
         if handler is not None:
+            why = frame_problem(msg, self.cfg.origin, self.cfg.max_origin_distance)
+            if why:
+                self.stats.implausible += 1
+                self._log_throttled(
+                    f"implausible {mtype}",
+                    "warn",
+                    f"dropping {mtype} from the autopilot: {why} ({self.stats.implausible} implausible frames so far)",
+                    10.0,
+                )
+                return True
             handler(self, msg)
         return True
 
@@ -1211,6 +1301,8 @@ class MavlinkLink:
         if not self.vehicle_class:
             self._log("warn", f"{mav_type_name(msg.type)} is not a vehicle class this bridge flies: telemetry only")
         self._request_telemetry()
+        if self.flavour == ARDUPILOT and self.vehicle_class == FIXED_WING:  # the heading loop's gain (_send_heading)
+            self._send(mavlink.MAVLink_param_request_read_message(src[0], src[1], b"GUIDED_P", -1))
 
     def _count_sequence(self, seq: int) -> None:
         if self._seq is not None:
@@ -1249,6 +1341,16 @@ class MavlinkLink:
 
     def _on_attitude(self, m: Any) -> None:
         t = self.telemetry
+        # the autopilot's clock rate against ours (SITL_SPEEDUP; 1 for a real autopilot), over >= 2 s
+        boot = int(getattr(m, "time_boot_ms", 0))
+        ref = self._clock_ref
+        if ref is None or boot < ref[0] or self._now < ref[1]:
+            self._clock_ref = (boot, self._now)
+        elif self._now - ref[1] >= 2.0:
+            rate = (boot - ref[0]) * 1e-3 / (self._now - ref[1])
+            if 0.05 <= rate <= 100.0:
+                self.clock_rate = rate
+            self._clock_ref = (boot, self._now)
         t.attitude, t.rates, t.attitude_time = (
             (m.roll, m.pitch, m.yaw),
             (m.rollspeed, m.pitchspeed, m.yawspeed),
@@ -1284,9 +1386,15 @@ class MavlinkLink:
 
     def _on_statustext(self, m: Any) -> None:
         text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-        text = text.rstrip("\x00").strip()
+        text = sanitize(text.rstrip("\x00").strip())
         self.telemetry.statustext.append((m.severity, text))
-        self._log(_STATUSTEXT_LEVEL.get(m.severity, "info"), f"autopilot says: {text}")
+        self._log(_STATUSTEXT_LEVEL.get(int(m.severity) & 7, "info"), f"autopilot says: {text}")
+
+    def _on_param_value(self, m: Any) -> None:
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        if _PARAM_NAME.match(name) and math.isfinite(m.param_value):
+            self.telemetry.params[name] = (float(m.param_value), self._now)
 
     def _on_command_ack(self, m: Any) -> None:
         if getattr(m, "target_system", 0) not in (0, self.cfg.gcs_system_id):
@@ -1306,6 +1414,7 @@ class MavlinkLink:
         "HOME_POSITION": _on_home_position,
         "STATUSTEXT": _on_statustext,
         "COMMAND_ACK": _on_command_ack,
+        "PARAM_VALUE": _on_param_value,
     }
 
     # ------------------------------------------------------------------ state queries
@@ -1474,6 +1583,8 @@ class MavlinkLink:
         if self._target is None:
             return
         self._watch_link()
+        if self._verifier is not None and self.cfg.signing_setup and not self._autopilot_signs and not self._lost:
+            self._send_setup_signing()
         if not self._lost:
             self._watch_telemetry()
             self._watch_readiness()
@@ -1482,6 +1593,24 @@ class MavlinkLink:
             self._stream_setpoint()
         self._run_plan()
         self._flush_commands()
+
+    def _send_setup_signing(self) -> None:
+        """SETUP_SIGNING with our key every 2 s until the autopilot's frames come signed (ArduPilot takes it at once)."""
+        if self._now < self._next_setup or self._target is None or self._verifier is None:
+            return
+        if self._next_setup == -math.inf:
+            self._setup_first = self._now
+            self._log(
+                "warn",
+                f"sending SETUP_SIGNING to system {self._target[0]}: the key travels in clear, "
+                "so do this only over a trusted link (USB, SITL's TCP port, a wire)",
+            )
+        self._next_setup = self._now + 2.0
+        self._send(
+            mavlink.MAVLink_setup_signing_message(
+                self._target[0], self._target[1], self._verifier.config.key, self._verifier.timestamp
+            )
+        )
 
     # ------------------------------------------------------------------ link loss
     def _watch_link(self) -> None:
@@ -1644,7 +1773,7 @@ class MavlinkLink:
     def set_setpoint(self, sp: Setpoint, now: float) -> bool:
         """Take an AutopilotSetpoint; False (counted and logged) if it is refused."""
         self._advance(now)
-        why = setpoint_problem(sp)
+        why = setpoint_problem(sp, self.cfg.fence)
         if why:
             self.stats.setpoints_rejected += 1
             self._log_throttled(
@@ -1704,6 +1833,8 @@ class MavlinkLink:
             self._start_plan(Plan("LAND", [self._land_step()]))
         elif m == RETURN:
             self._start_plan(Plan("RETURN", [self._rtl_step()]))
+        elif m == HOLD and plane and not self.flying():
+            self._log("info", "HOLD on the ground: nothing to do")
         elif m == HOLD and plane:
             self._start_plan(Plan("HOLD", [self._mode_step(hold_mode(self.flavour, self.vehicle_class))]))
         elif m == HOLD:
@@ -1778,6 +1909,13 @@ class MavlinkLink:
             sp = self._stream = Setpoint(HOLD)
         if self._now < self._next_stream:
             return
+        if not self.telemetry.armed and self.flavour != PX4:
+            # Nothing to steer on the ground (and ArduPlane's DO_REPOSITION would switch a disarmed, perhaps
+            # still initialising, autopilot to GUIDED). PX4 gets its stream before OFFBOARD, armed or not.
+            self._log_throttled(
+                "disarmed stream", "info", f"{SETPOINT_MODES[sp.mode]} not sent: the vehicle is disarmed", 30.0
+            )
+            return
         period = 1.0 / self.cfg.setpoint_rate
         self._next_stream = max(self._next_stream + period, self._now)
         ctx = MappingContext(
@@ -1797,7 +1935,15 @@ class MavlinkLink:
         if out.message is not None:
             self._send(out.message)
             self._stream_sent += 1
-        if out.reposition is not None and self._now >= self._next_reposition:
+        use_heading = out.heading is not None and self._heading_commands
+        if use_heading and self.mode_name() == "GUIDED" and self._now >= self._next_reposition:
+            assert out.heading is not None
+            self._next_reposition = self._now + self.cfg.reposition_period
+            self._send_heading(*out.heading)
+            self._stream_sent += 1
+        if use_heading:
+            return  # speed and altitude go with the heading (GUIDED_CHANGE_SPEED / _ALTITUDE)
+        elif not use_heading and out.reposition is not None and self._now >= self._next_reposition:
             self._next_reposition = self._now + self.cfg.reposition_period
             self.commands.cancel("stream")
             self.commands.submit(self._reposition(out.reposition))
@@ -1814,6 +1960,88 @@ class MavlinkLink:
                     on_done=self._on_speed_answer,
                 )
             )
+
+    def _send_heading(self, yaw: float, yaw_rate: float, airspeed: float, z: float) -> None:
+        """ArduPlane in GUIDED: fly ENU ``yaw`` turning at ``yaw_rate``, at ``airspeed``, climbing or sinking to ``z``.
+
+        ArduPlane's guided heading loop is proportional only (GUIDED_P centidegrees of bank per radian of
+        heading error, no I, no feed-forward): in a steady turn it lags by bank / GUIDED_P. The heading sent
+        leads by that much, the bank of the ordered turn rate (atan(V omega / g)) over the gain, so a
+        level-1 orbit is flown at its radius and not ~40 % outside it.
+        """
+        gain = self.telemetry.params.get("GUIDED_P", (5000.0, 0.0))[0]
+        k = math.radians(max(gain, 100.0) / 100.0)  # rad of bank per rad of heading error
+        v = airspeed if math.isfinite(airspeed) and airspeed > 0 else 0.0
+        # The turn rate to lead for: the ordered one, or the one the plane flies now if larger in the same
+        # sense (ATTITUDE yawspeed, NED) - on a circle of radius d it is V/d, whose bank the P loop must
+        # hold without a heading error, so the error left is the orbit field's own correction.
+        t = self.telemetry
+        flown = -t.rates[2] if self._now - t.attitude_time < 1.0 else 0.0  # ENU yaw rate
+        rate = yaw_rate
+        if yaw_rate and flown * yaw_rate > 0 and abs(flown) > abs(yaw_rate):
+            rate = flown
+        bank = math.atan(v * abs(rate) / GRAVITY)
+        # and by the turn made while the command travels: half an update period plus the ROS chain's latency
+        # (autopilot -> bridge -> sensing -> vehicle control -> bridge: heading_latency), in the autopilot's time
+        delay = (0.5 * self.cfg.reposition_period + self.cfg.heading_latency) * self.clock_rate
+        lead = math.copysign(min(bank / k + abs(rate) * delay, math.radians(45.0)), rate) if rate else 0.0
+        heading_deg = math.degrees(frames.yaw_enu_to_heading_ned(yaw + lead)) % 360.0
+        self.commands.cancel("stream")
+        self.commands.submit(
+            self._command(
+                MAV_CMD_GUIDED_CHANGE_HEADING,
+                (1.0, heading_deg, GRAVITY * math.tan(math.radians(45.0)), 0.0, 0.0, 0.0, 0.0),
+                f"GUIDED_CHANGE_HEADING {heading_deg:.0f} deg",
+                frame=mavlink.MAV_FRAME_GLOBAL,
+                tag="stream",
+                retries=0,
+                on_done=self._on_heading_answer,
+            )
+        )
+        last = self._altitude_sent
+        if last is None or abs(last[0] - z) > 0.5 or self._now - last[1] > 5.0:
+            self._altitude_sent = (z, self._now)
+            amsl = frames.enu_to_geodetic(0.0, 0.0, z, self.cfg.origin)[2]
+            self.commands.cancel("altitude")
+            self.commands.submit(
+                self._command(
+                    MAV_CMD_GUIDED_CHANGE_ALTITUDE,
+                    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, amsl),
+                    f"GUIDED_CHANGE_ALTITUDE {amsl:.1f} m AMSL",
+                    frame=mavlink.MAV_FRAME_GLOBAL,
+                    tag="altitude",
+                    retries=0,
+                    on_done=self._on_heading_answer,
+                )
+            )
+        if v > 0 and (self._speed_sent is None or abs(v - self._speed_sent) > 0.2):
+            self._speed_sent = v
+            self.commands.cancel("speed")
+            self.commands.submit(
+                self._command(
+                    MAV_CMD_GUIDED_CHANGE_SPEED,
+                    (0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0),
+                    f"GUIDED_CHANGE_SPEED {v:.1f} m/s",
+                    frame=mavlink.MAV_FRAME_GLOBAL,
+                    tag="speed",
+                    retries=1,
+                    on_done=self._on_speed_answer,
+                )
+            )
+
+    def _on_heading_answer(self, cmd: Command, result: int) -> None:
+        if result in (mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_DENIED) and self._heading_commands:
+            self._heading_commands = False
+            self._speed_sent = None  # DO_CHANGE_SPEED from now on
+            self._log(
+                "warn",
+                f"{cmd.name}: {result_name(result)}: flying HEADING_ALT_SPEED with DO_REPOSITION points "
+                f"{self.cfg.plane_lookahead:g} m ahead instead",
+            )
+        elif result not in (ACCEPTED, TIMEOUT):
+            self._log_throttled("heading", "warn", f"{cmd.name}: {result_name(result)}")
+        if result != ACCEPTED:
+            self._altitude_sent = None
 
     def _on_speed_answer(self, cmd: Command, result: int) -> None:
         if result != ACCEPTED:
@@ -1870,6 +2098,43 @@ class MavlinkLink:
             fallback=CommandStep("mode RTL", lambda: self._mode_cmd("RTL")),
         )
 
+    def _param_step(self, name: str, value: Callable[[], float], tolerance: float = 0.05) -> WaitStep:
+        """PARAM_SET ``name`` (REAL32) every command_timeout until the autopilot's PARAM_VALUE echoes it.
+
+        Fails the plan after command_retries + 1 sends without a matching echo (the autopilot refused or
+        clamped it: the log says the value it reports).
+        """
+        state: dict[str, float] = {"sent": 0.0, "next": -math.inf, "asked": -math.inf}
+
+        def until(now: float) -> bool:
+            if "value" not in state:
+                state["value"] = float(value())
+            want = state["value"]
+            got = self.telemetry.params.get(name)
+            if got is not None and got[1] >= state["asked"] and abs(got[0] - want) <= tolerance:
+                self._log("info", f"parameter {name} = {got[0]:g} (was asked for {want:g})")
+                return True
+            if now >= state["next"] and state["sent"] <= self.cfg.command_retries and self._target is not None:
+                if state["sent"] == 0:
+                    state["asked"] = now
+                state["sent"] += 1
+                state["next"] = now + self.cfg.command_timeout
+                self._send(
+                    mavlink.MAVLink_param_set_message(
+                        self._target[0], self._target[1], name.encode(), want, mavlink.MAV_PARAM_TYPE_REAL32
+                    )
+                )
+            return False
+
+        def why() -> str:
+            got = self.telemetry.params.get(name)
+            told = "no PARAM_VALUE" if got is None else f"the autopilot reports {got[0]:g}"
+            return f"{name} := {state.get('value', math.nan):g}: {told} after {int(state['sent'])} PARAM_SET"
+
+        return WaitStep(
+            f"PARAM_SET {name}", until, why, timeout=self.cfg.command_timeout * (self.cfg.command_retries + 1.5)
+        )
+
     def _mode_cmd(self, mode: str) -> Command:
         return self._command(
             mavlink.MAV_CMD_DO_SET_MODE, set_mode_params(self.flavour, self.vehicle_class, mode), f"DO_SET_MODE {mode}"
@@ -1911,6 +2176,14 @@ class MavlinkLink:
         if self.flavour == ARDUPILOT and self.vehicle_class == MULTIROTOR:
             steps.append(self._mode_step("GUIDED"))  # arm in GUIDED, then take off at once (it disarms in ~10 s)
         elif self.flavour == ARDUPILOT:
+            # ArduPlane (not a QuadPlane) answers NAV_TAKEOFF with FAILED: mode TAKEOFF climbs to TKOFF_ALT
+            # (m above home), so that is set to the ordered altitude first.
+            # TKOFF_ALT is whole metres (an integer parameter of ArduPlane): rounded.
+            def rel_alt() -> float:
+                home = self.home_z()
+                return float(max(TKOFF_ALT_MIN, round(z - (home if home is not None else 0.0))))
+
+            steps.append(self._param_step("TKOFF_ALT", rel_alt, tolerance=0.5))
             takeoff.fallback = CommandStep("mode TAKEOFF", lambda: self._mode_cmd("TAKEOFF"))
         steps += [arm, takeoff]
         plan = Plan(f"TAKEOFF to z = {z:.1f} m", steps, on_fail=on_fail)
@@ -2030,7 +2303,19 @@ class MavlinkLink:
             "setpoints_rejected": str(s.setpoints_rejected),
             "setpoints_latched": str(s.setpoints_latched),
             "link_losses": str(s.link_losses),
-            "signing": "off" if self._verifier is None else f"on (link id {self._verifier.config.link_id})",
+            "implausible_frames": str(s.implausible),
+            "autopilot_clock_rate": f"{self.clock_rate:.2f}",
+            "signing": "off"
+            if self._verifier is None
+            else f"on (link id {self._verifier.config.link_id})"
+            + (
+                ""
+                if not self.cfg.signing_setup
+                else "; autopilot signs"
+                if self._autopilot_signs
+                else "; SETUP_SIGNING sent, autopilot not signing yet"
+            ),
+            "unsigned_before_setup": str(s.unsigned_before_setup),
             "last_statustext": t.statustext[-1][1] if t.statustext else "",
         }
         if self._plan is not None:

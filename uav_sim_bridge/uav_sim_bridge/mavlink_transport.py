@@ -9,10 +9,15 @@ or an unplugged serial adapter is closed and re-opened after a back-off (1 s, do
 ``max_backoff``), and the link above it reports the loss from the missing heartbeats.
 
 ==========  ===================================================================================
-udpin       bind ``host:port``; the peer is whoever the link says is the autopilot
-            (:meth:`UdpServer.learn`), so random senders cannot take the link over
-udpout      send to ``host:port`` from a free local port; accept replies from anyone
-            (the MAVLink layer adopts one autopilot by its system id)
+udpin       bind ``host:port``; the peer is the source the link first recognised the autopilot in
+            (:meth:`UdpServer.learn`); while that autopilot is alive, datagrams from any other
+            source are counted and dropped (:meth:`Transport.accepts`) - a sender that copies
+            the autopilot's system id cannot take the link over; after a link loss the next
+            source with the autopilot's heartbeat is adopted (an autopilot that restarted on a
+            new port). Signing is what authenticates; this keeps a live link where it is.
+udpout      send to ``host:port`` from a free port on the local address that routes there
+            (127.0.0.1 for a loopback peer: nothing listens on other interfaces); datagrams from
+            any source but ``host:port`` are counted and dropped
 tcp         connect to ``host:port``; keep-alive probes after 5 s idle; on EOF, reset or an
             explicit :meth:`Transport.reset` (the link lost its heartbeat): close, back off, reconnect
 serial      ``device`` at ``baud``, raw 8N1, no flow control; re-opened after an I/O error
@@ -46,6 +51,7 @@ class Transport(ABC):
         self.max_backoff = float(max_backoff)
         self.errors = 0  # socket / device errors seen
         self.reconnects = 0
+        self.foreign_dropped = 0  # datagrams from sources other than the link's peer (dropped)
         self._log: list[str] = []
 
     def drain_log(self) -> list[str]:
@@ -72,6 +78,24 @@ class Transport(ABC):
 
     def poll(self, now: float) -> None:  # noqa: B027 - optional housekeeping
         """Timed housekeeping (connects, reconnects, flushing)."""
+
+    def accepts(self, source: tuple[str, int] | None, peer_alive: bool) -> bool:
+        """False (counted) if data from ``source`` must be dropped: not the link's peer. Streams: always True."""
+        return True
+
+    def _drop_foreign(self, source: tuple[str, int] | None) -> bool:
+        self.foreign_dropped += 1
+        n = self.foreign_dropped
+        if n in (1, 10, 100) or n % 1000 == 0:
+            where = f"{source[0]}:{source[1]}" if source else "?"
+            peer = getattr(self, "_peer", None)
+            self._log.append(
+                f"{self.url}: dropping datagrams from {where}, not the autopilot's address "
+                f"{peer[0]}:{peer[1] if peer else ''} ({n} so far)"
+                if peer
+                else f"{self.url}: dropping datagrams from {where} ({n} so far)"
+            )
+        return False
 
     def learn(self, source: tuple[str, int] | None) -> None:  # noqa: B027 - UDP server only
         """The link recognised the autopilot in data from ``source``."""
@@ -157,6 +181,11 @@ class UdpServer(_Udp):
     def open(self, now: float) -> None:
         self._make_socket((self.url.host, self.url.port))
 
+    def accepts(self, source: tuple[str, int] | None, peer_alive: bool) -> bool:
+        if self._peer is None or source == self._peer or not peer_alive:
+            return True
+        return self._drop_foreign(source)
+
     def learn(self, source: tuple[str, int] | None) -> None:
         if source is not None and source != self._peer:
             if self._peer is not None:
@@ -176,8 +205,25 @@ class UdpClient(_Udp):
             host = socket.gethostbyname(self.url.host)
         except OSError as exc:
             raise OSError(errno.EINVAL, f"{self.url}: cannot resolve {self.url.host!r} ({exc})") from None
-        self._make_socket(("0.0.0.0", 0))
+        self._make_socket((local_address_for(host, self.url.port), 0))
         self._peer = (host, self.url.port)
+
+    def accepts(self, source: tuple[str, int] | None, peer_alive: bool) -> bool:
+        return True if source == self._peer else self._drop_foreign(source)
+
+
+def local_address_for(host: str, port: int) -> str:
+    """The local IPv4 address the kernel would send to ``host`` from (127.0.0.1 for a loopback host)."""
+    if host.startswith("127."):
+        return "127.0.0.1"
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect((host, port))  # UDP: no packet is sent, only a route looked up
+        return str(probe.getsockname()[0])
+    except OSError:
+        return "0.0.0.0"  # no route now (an interface not up yet): any, sources still filtered
+    finally:
+        probe.close()
 
 
 # --------------------------------------------------------------------------

@@ -317,6 +317,9 @@ class McapRunWriter:
         )
         self.counts[topic] += 1
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name, data)
+
     def flush(self) -> None:
         """Finish the current chunk and flush the stream (bounds what a hard kill loses)."""
         if not self.closed:
@@ -331,3 +334,127 @@ class McapRunWriter:
         finally:
             if self._file is not None:
                 self._file.close()
+
+
+# --- crash recovery ---------------------------------------------------------------------
+def is_complete(path: str | Path) -> bool:
+    """True when the MCAP at `path` ends with its summary and footer (the standard readers open it)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            return make_reader(f).get_summary() is not None
+    except Exception:  # the reader raises its own errors (and struct.error) for a truncated file
+        return False
+
+
+@dataclass(frozen=True)
+class Recovered:
+    messages: int
+    channels: int
+    truncated: bool  # the source ended inside a record (what a kill -9 leaves)
+    reason: str
+
+
+def recover(src: str | Path, dst: str | Path) -> Recovered:
+    """Copy every complete record of a (possibly truncated) MCAP into a complete new file `dst`.
+
+    A recorder killed with SIGKILL leaves its finished chunks (one per flush_period) and a
+    partial last chunk, without summary and footer; the standard readers' seeking mode then
+    fails. This reads the file as a stream (mcap.stream_reader), keeps schemas, channels,
+    metadata and the messages of every complete chunk, and writes them with a summary.
+    """
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    n = 0
+    truncated, reason = False, "complete"
+    with open(src, "rb") as f_in, open(dst, "wb") as f_out:
+        w = Writer(f_out, compression=CompressionType.ZSTD)
+        header_written = False
+        new_schema: dict[int, int] = {}
+        new_channel: dict[int, int] = {}
+        try:
+            for rec in StreamReader(f_in, skip_magic=False, emit_chunks=False).records:
+                if not header_written and type(rec).__name__ == "Header":
+                    w.start(profile=rec.profile, library=rec.library + "; recovered")
+                    header_written = True
+                    continue
+                if not header_written:
+                    w.start(profile="ros2", library="uav_sim_bridge recover")
+                    header_written = True
+                if isinstance(rec, Schema) and rec.id not in schemas:
+                    schemas[rec.id] = rec
+                    new_schema[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                elif isinstance(rec, Channel) and rec.id not in channels:
+                    channels[rec.id] = rec
+                    sid = new_schema.get(rec.schema_id, 0)
+                    new_channel[rec.id] = w.register_channel(rec.topic, rec.message_encoding, sid, rec.metadata)
+                elif isinstance(rec, Metadata):
+                    w.add_metadata(rec.name, rec.metadata)
+                elif isinstance(rec, Message) and rec.channel_id in new_channel:
+                    w.add_message(new_channel[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence)
+                    n += 1
+        except Exception as exc:  # EndOfFile, struct.error, a bad CRC in the cut chunk: the end of the data
+            truncated, reason = True, f"{type(exc).__name__}: {exc}".strip(": ")
+        if not header_written:
+            w.start(profile="ros2", library="uav_sim_bridge recover")
+        w.finish()
+    return Recovered(n, len(channels), truncated, reason)
+
+
+def repair_in_place(path: str | Path) -> Recovered:
+    """`recover` into a temporary file beside `path`, then replace `path` with it (atomic)."""
+    import os
+
+    path = Path(path)
+    tmp = path.with_name(path.name + ".recovering")
+    result = recover(path, tmp)
+    os.replace(tmp, path)
+    return result
+
+
+def fresh_path(path: str | Path) -> Path:
+    """`path` if it does not exist, else the first free ``<stem>_<n><suffix>`` beside it."""
+    path = Path(path)
+    if not path.exists():
+        return path
+    n = 1
+    while True:
+        cand = path.with_name(f"{path.stem}_{n}{path.suffix}")
+        if not cand.exists():
+            return cand
+        n += 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m uav_sim_bridge.recording recover BROKEN.mcap [OUT.mcap]`` (default: in place)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m uav_sim_bridge.recording",
+        description="Make an MCAP cut off by a crash (kill -9) readable again.",
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("recover", help="copy every complete chunk into a complete file")
+    r.add_argument("src")
+    r.add_argument("dst", nargs="?", help="output file (default: replace SRC)")
+    a = ap.parse_args(argv)
+    if is_complete(a.src) and not a.dst:
+        print(f"{a.src}: complete (summary and footer present); nothing to do")
+        return 0
+    res = repair_in_place(a.src) if not a.dst else recover(a.src, a.dst)
+    print(
+        f"{a.dst or a.src}: {res.messages} messages on {res.channels} channels recovered"
+        + (f" (the source ended inside a record: {res.reason})" if res.truncated else "")
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -22,7 +22,15 @@ from uav_team_common.config_reader import ConfigError, Reader, load_yaml
 VEHICLE_MODELS = ("zagi_mav", "f450", "unicycle", "point_mass", "chain4")
 #: The models that hover (multirotor setpoint semantics; they may start on the ground, airspeed 0).
 HOVERING_MODELS = ("f450", "point_mass", "chain4")
-_ID = re.compile(r"^[a-z][a-z0-9_]*$")
+#: Models a vehicle's simulated MAVLink endpoint serves (ArduCopter semantics for f450, ArduPlane for zagi_mav).
+MAVLINK_MODELS = ("f450", "zagi_mav")
+_ID = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
+#: Strongest steady wind, m/s (validate.MAX_WIND_MS: 59 m/s raised IndexError in the F450 model)
+MAX_WIND = 35.0
+#: Largest team a scenario may hold (the simulator steps every vehicle at the physics rate in one process).
+MAX_VEHICLES = 100
+#: Largest number of targets, obstacles, buildings or events of one scenario.
+MAX_OBJECTS = 1000
 
 
 @dataclass(frozen=True)
@@ -115,14 +123,19 @@ class Scenario:
 def check_vehicle_id(v: str) -> str:
     """A valid vehicle/target id doubles as a ROS namespace: lowercase letters, digits, _."""
     if not _ID.match(v):
-        raise ValueError(f"expected a lowercase id like 'uav1' (letters, digits, _), got {v!r}")
+        raise ValueError(f"expected a lowercase id like 'uav1' (letters, digits, _; at most 64), got {_short(v)}")
     return v
+
+
+def _short(v: object) -> str:
+    text = repr(v[:80] if isinstance(v, str) else v)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _check_id(r: Reader, key: str, seen: set[str]) -> str:
     v = r.str(key)
     if not _ID.match(v):
-        raise r.error(key, f"expected a lowercase id like 'uav1' (letters, digits, _), got {v!r}")
+        raise r.error(key, f"expected a lowercase id like 'uav1' (letters, digits, _; at most 64), got {_short(v)}")
     if v in seen:
         raise r.error(key, f"duplicate id {v!r}")
     seen.add(v)
@@ -143,13 +156,13 @@ def _motion(r: Reader, pos: tuple[float, float, float]) -> tuple[tuple[float, fl
     if len(given) > 1:
         raise r.error(given[1], f"give one of velocity, waypoints or circle, not {' and '.join(given)}")
     if r.has("waypoints"):
-        pts = tuple(r.points("waypoints", 3, unit="m ENU"))
+        pts = tuple(r.points("waypoints", 3, unit="m ENU", max_abs=1e5))
         speed = r.float("speed", min=0.01, max=1000.0, unit="m/s")
         loop = r.bool("loop", False)
         return (0.0, 0.0, 0.0), Motion("waypoints", pos, waypoints=pts, speed=speed, loop=loop)
     if r.has("circle"):
         c = r.section("circle")
-        center = c.vector("center", 3, unit="m ENU")
+        center = c.position("center")
         radius = c.float("radius", min=0.1, max=1e5, unit="m")
         speed = c.float("speed", min=0.01, max=1000.0, unit="m/s")
         clockwise = c.bool("clockwise", False)
@@ -158,7 +171,7 @@ def _motion(r: Reader, pos: tuple[float, float, float]) -> tuple[tuple[float, fl
     for k in ("speed", "loop"):
         if r.has(k):
             raise r.error(k, "only a waypoints motion takes it")
-    return r.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU"), None
+    return r.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU", max_abs=200.0), None
 
 
 def load_scenario(file: str | Path) -> Scenario:
@@ -173,26 +186,29 @@ def load_scenario(file: str | Path) -> Scenario:
         alt=o.float("alt", min=-500.0, max=10000.0, unit="m"),
     )
     o.done()
-    seed = root.int("seed", 0, min=0)
-    duration = root.float("duration", min=0.0, unit="s")
-    wind = root.vector("wind", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
+    seed = root.int("seed", 0, min=0, max=2**32 - 1)
+    duration = root.float("duration", min=0.0, max=1e7, unit="s")
+    wind = root.vector("wind", 3, (0.0, 0.0, 0.0), unit="m/s ENU", max_abs=MAX_WIND)
+    if math.hypot(*wind) > MAX_WIND:
+        raise root.error("wind", f"|wind| = {math.hypot(*wind):.1f} m/s exceeds {MAX_WIND:g} m/s")
     turbulence = root.float("turbulence", 0.0, min=0.0, max=MAX_SIGMA_W, unit="m/s (sigma_w of the vertical gust)")
 
     ids: set[str] = set()
     vehicles = []
-    for v in root.sections("vehicles", min_len=1):
+    for v in root.sections("vehicles", min_len=1, max_len=MAX_VEHICLES):
         vid = _check_id(v, "id", ids)
         model = v.str("model", choices=VEHICLE_MODELS)
-        pos = v.vector("position", 3, unit="m ENU")
+        pos = v.position("position")
         yaw = _yaw(v)
         if model in HOVERING_MODELS:  # it may start hovering (or on the ground at z = 0)
             airspeed = v.float("airspeed", 0.0, min=0.0, max=100.0, unit="m/s")
         else:
             airspeed = v.float("airspeed", min=0.1, max=100.0, unit="m/s")
         port = v.int("mavlink_port", 0, min=0)
-        if port and model != "f450":
+        if port and model not in MAVLINK_MODELS:
             raise v.error(
-                "mavlink_port", f"MAVLink endpoints are simulated for f450 multirotors only so far, not {model}"
+                "mavlink_port",
+                f"MAVLink endpoints are simulated for the JSBSim models {', '.join(MAVLINK_MODELS)}, not {model}",
             )
         if port and not 1024 <= port <= 65535:
             raise v.error("mavlink_port", f"expected a UDP port in 1024..65535, got {port}")
@@ -200,25 +216,25 @@ def load_scenario(file: str | Path) -> Scenario:
         vehicles.append(VehicleSpec(vid, model, pos, yaw, airspeed, port))
 
     targets = []
-    for t in root.sections("targets", []):
+    for t in root.sections("targets", [], max_len=MAX_OBJECTS):
         tid = _check_id(t, "id", ids)
-        pos = t.vector("position", 3, unit="m ENU")
+        pos = t.position("position")
         vel, motion = _motion(t, pos)
         t.done()
         targets.append(TargetSpec(tid, pos, vel, motion))
     obstacles = []
-    for ob in root.sections("obstacles", []):
+    for ob in root.sections("obstacles", [], max_len=MAX_OBJECTS):
         oid = _check_id(ob, "id", ids)
-        pos = ob.vector("position", 3, unit="m ENU")
+        pos = ob.position("position")
         radius = ob.float("radius", min=0.01, max=1e5, unit="m")
         vel, motion = _motion(ob, pos)
         ob.done()
         obstacles.append(ObstacleSpec(oid, pos, radius, vel, motion))
     buildings = []
-    for b in root.sections("buildings", []):
+    for b in root.sections("buildings", [], max_len=MAX_OBJECTS):
         bid = _check_id(b, "id", ids)
-        center = b.vector("center", 2, unit="m ENU")
-        size = b.vector("size", 2, unit="m")
+        center = b.position("center", dim=2)
+        size = b.vector("size", 2, unit="m", max_abs=1e5)
         height = b.float("height", min=0.1, max=1000.0, unit="m")
         yaw = math.radians(b.float("yaw_deg", 0.0, min=-360.0, max=360.0, unit="deg"))
         if min(size) <= 0.0:
@@ -227,16 +243,16 @@ def load_scenario(file: str | Path) -> Scenario:
         buildings.append(Building(bid, (center[0], center[1]), (size[0], size[1]), height, yaw))
     vids = {v.id for v in vehicles}
     events = []
-    for e in root.sections("events", []):
+    for e in root.sections("events", [], max_len=MAX_OBJECTS):
         ev = FaultEvent(
-            t=e.float("t", min=0.0, unit="s"),
+            t=e.float("t", min=0.0, max=1e7, unit="s"),
             vehicle=e.str("vehicle"),
             fault=e.str("fault", choices=SCHEDULED_FAULTS),
-            magnitude=e.float("magnitude", 0.0),
-            duration=e.float("duration", 0.0, min=0.0, unit="s"),
+            magnitude=e.float("magnitude", 0.0, min=-1e4, max=1e4),
+            duration=e.float("duration", 0.0, min=0.0, max=1e7, unit="s"),
         )
         if ev.vehicle not in vids:
-            raise e.error("vehicle", f"unknown vehicle {ev.vehicle!r} (scenario vehicles: {sorted(vids)})")
+            raise e.error("vehicle", f"unknown vehicle {_short(ev.vehicle)} (scenario vehicles: {sorted(vids)})")
         e.done()
         events.append(ev)
     root.done()

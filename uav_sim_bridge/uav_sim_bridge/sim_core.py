@@ -39,6 +39,7 @@ import numpy as np
 
 from uav_sim_bridge.buildings import collisions
 from uav_sim_bridge.mavlink_endpoint import VehicleIntent
+from uav_sim_bridge.models import setpoint_modes as sm
 from uav_sim_bridge.models.gps import GpsFix, GpsParams, GpsReceiver
 from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
 from uav_sim_bridge.models.kinematic_vehicles import Chain4Vehicle, PointMassVehicle, UnicycleVehicle
@@ -173,6 +174,7 @@ class TeamSimulator:
         self._obstacles0 = [(o.id, o.motion_model(), o.radius) for o in scenario.obstacles]
         self.buildings = scenario.buildings
         self._in_collision: dict[str, str] = {}  # vehicle -> what it is in, as last checked
+        self.failed: dict[str, str] = {}  # vehicle -> why its model raised (it is frozen, the others fly on)
 
     def add_vehicle(self, v: VehicleSpec) -> None:
         """Put a vehicle into the running simulation (trimmed, in the current wind)."""
@@ -238,6 +240,7 @@ class TeamSimulator:
             raise ValueError(f"no vehicle {vehicle_id!r} (vehicles: {', '.join(self.vehicles) or 'none'})")
         for d in (self.vehicles, self.autopilots, self.gps, self.models):
             del d[vehicle_id]
+        self.failed.pop(vehicle_id, None)
         self.gusts.pop(vehicle_id, None)
 
     def set_wind(self, wind_enu: tuple[float, float, float], turbulence: float | None = None) -> None:
@@ -332,8 +335,13 @@ class TeamSimulator:
         guide = self._guidance.due(self.k)
         if self.turbulence > 0.0 or self._gusting:
             self._apply_gusts()
-        for ap in self.autopilots.values():
-            ap.step(guide)
+        for vid, ap in self.autopilots.items():
+            if vid in self.failed:
+                continue  # frozen where its model failed
+            try:
+                ap.step(guide)
+            except Exception as exc:  # a model outside its tables must not end the team's simulation
+                self.failed[vid] = f"{type(exc).__name__}: {str(exc)[:200]}"
         self.k += 1
         return self._expire_faults() if self.faults else []
 
@@ -408,3 +416,32 @@ def mavlink_command(intent: VehicleIntent) -> MultirotorCommand:
         alt = intent.altitude if intent.altitude is not None else math.nan
         return MultirotorCommand.fly(intent.velocity_enu, yaw, alt, intent.yaw_rate or 0.0)
     return MultirotorCommand.hold(yaw)
+
+
+def mavlink_setpoint(intent: VehicleIntent) -> Setpoint:
+    """The fixed-wing setpoint mode that carries out a MAVLink client's intent (ArduPlane semantics).
+
+    takeoff: TAKEOFF (climb to the altitude holding the heading); position (GUIDED, DO_REPOSITION):
+    POSITION (fly there, loiter about it); rtl: RETURN about home at the RTL altitude (ArduPlane RTL
+    loiters at home); land: LAND (descending loiter); velocity: VELOCITY; hold (LOITER, CIRCLE, and
+    every manual mode without RC): HOLD (loiter where it began). The simulated plane starts flying:
+    disarmed, it keeps loitering (a glide with the motor stopped is not modelled).
+    """
+    nan3 = (math.nan, math.nan, math.nan)
+    speed = intent.speed if intent.speed is not None else math.nan
+    target = tuple(float(v) for v in intent.target_enu) if intent.target_enu is not None else nan3
+    if not intent.armed:
+        return Setpoint(sm.MODE_HOLD)
+    if intent.kind == "takeoff" and intent.altitude is not None:
+        return Setpoint(sm.MODE_TAKEOFF, position=(math.nan, math.nan, float(intent.altitude)))
+    if intent.kind == "land":
+        return Setpoint(sm.MODE_LAND)
+    if intent.kind == "rtl" and intent.target_enu is not None:
+        return Setpoint(sm.MODE_RETURN, position=target, airspeed=speed)
+    if intent.kind == "position" and intent.target_enu is not None:
+        return Setpoint(sm.MODE_POSITION, position=target, airspeed=speed)
+    if intent.kind == "velocity" and intent.velocity_enu is not None:
+        v = tuple(float(x) for x in intent.velocity_enu)
+        alt = intent.altitude if intent.altitude is not None else math.nan
+        return Setpoint(sm.MODE_VELOCITY, velocity=v, altitude=alt)
+    return Setpoint(sm.MODE_HOLD)

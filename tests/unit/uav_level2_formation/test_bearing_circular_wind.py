@@ -29,6 +29,7 @@ from uav_level2_formation.laws.bearing_circular import (
     course_relative,
     ground_track,
     ground_track_turn_rates,
+    team_commands,
     team_turn_rates,
     turn_rates,
     wind_scheduled_rho,
@@ -119,12 +120,12 @@ def test_new_parameters_are_validated_and_read_from_a_spec() -> None:
     assert BearingCircularParams().ground_frame == 1.0  # the ground-track form is the default
 
 
-def test_law_class_flies_the_ground_track_form_and_reports_it() -> None:
+def test_law_class_flies_the_target_frame_form_and_reports_it() -> None:
     p, th = _team(5, seed=5)
     v_g = _air_and_ground(th, WIND4)
     at, bm = bearings_to_point(p, th, np.zeros(2)), bearing_matrix(p, th)
     params = BearingCircularParams(k=K, rho=2.0, omega_max=0.5, airspeed=V)
-    team = team_turn_rates(params, at, bm, th, v_g)
+    team, team_va = team_commands(params, at, bm, th, v_g)
     seed_form = team_turn_rates(BearingCircularParams(k=K, rho=2.0, omega_max=0.5, ground_frame=0.0), at, bm, th, v_g)
     assert np.max(np.abs(team - seed_form)) > 1e-3
     law = get_law("bearing_circular")
@@ -140,12 +141,17 @@ def test_law_class_flies_the_ground_track_form_and_reports_it() -> None:
         )
         out = law.compute(inp, params)
         assert out.heading_rate == pytest.approx(team[i], rel=1e-12)
-        # the stack's state has no airspeed and passes the ground speed as `speed`: V is the commanded airspeed
-        as_in_the_stack = law.compute(replace(inp, speed=float(np.hypot(*v_g[i]))), params)
-        assert as_in_the_stack.heading_rate == pytest.approx(team[i], rel=1e-12)
+        # at constant airspeed (no speed hold) `speed` (the ground speed when the state has no airspeed) is
+        # not used: V is the commanded airspeed; with the speed hold `speed` is the measured airspeed
+        const = replace(params, speed_hold=0.0)
+        at_v = law.compute(inp, const)
+        as_in_the_stack = law.compute(replace(inp, speed=float(np.hypot(*v_g[i]))), const)
+        assert as_in_the_stack.heading_rate == pytest.approx(at_v.heading_rate, rel=1e-12)
+        assert out.airspeed == pytest.approx(team_va[i], rel=1e-12)  # the speed hold's airspeed
         d = out.diagnostics
-        assert d["frame"] == "course" and d["wind_estimate"] == pytest.approx(4.0)
-        assert d["rho_eff"] == pytest.approx(10 * 4 * 4.0 / V)
+        assert d["frame"] == "target" and d["relative_wind"] == pytest.approx(4.0)
+        # unlimited airspeed absorbs the whole wind: no rho schedule, only the agents' normalisation (2 rho n_i)
+        assert d["rho_eff"] == pytest.approx(2 * 2.0 * 4)
 
 
 # ---------------------------------------------------------------- closed loop, the seed's unicycle

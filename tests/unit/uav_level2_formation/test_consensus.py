@@ -377,6 +377,12 @@ def test_generated_framework_of_10_followers_converges(topology: str) -> None:
     links = (fw.adjacency[:-1] > 0).sum(axis=1)
     assert set(links.tolist()) <= ({1} if topology != "chain2" else {1, 2})
     p = fw.params()
+    if topology == "chain":
+        # a 10-follower single chain converges (~76 s) only through a huge transient: a 33 m start error
+        # peaks near 57 km at t = 20 s (position-error gain ~7000); the validator refuses it by default
+        assert [f.condition for f in p.validation.failures] == ["transient_growth"], p.validation.message()
+        assert p.validation.transient_growth > 1000.0
+        p = fw.params(max_transient_growth=math.inf)
     assert p.validation.ok, p.validation.message()
     r = simulate(p, x0_moving_leader(fw), int(200 / p.dt))
     assert r.convergence_time(TOL) is not None  # wedge/chain2 ~42 s, chain ~76 s (seed: ~50 s)

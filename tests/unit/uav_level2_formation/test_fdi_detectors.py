@@ -76,7 +76,8 @@ def test_heartbeat_and_gps_losses_are_detected_and_cleared():
     assert hb.active and hb.t - hb.onset > 2.0 and hb.t - 10.0 <= 3.0
     found = fly(det, 15, 16, rng)
     assert any(x.fault == HEARTBEAT_LOSS and not x.active for x in found)
-    gps = next(x for x in det.check(16.0 + 2.1) if x.fault == GPS_LOSS)  # no state at all since t = 16
+    checks = [x for k in range(1, 22) for x in det.check(16.0 + 0.1 * k)]  # the 10 Hz loop, no state since t = 16
+    gps = next(x for x in checks if x.fault == GPS_LOSS)
     assert gps.active
     det2 = FaultDetector()
     det2.on_status(0.0, 0.6)

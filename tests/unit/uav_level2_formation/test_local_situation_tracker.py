@@ -265,3 +265,33 @@ def test_a_measurement_just_outside_the_gate_of_a_track_starts_no_duplicate():
     assert len(trk) == 1 and trk.misses == [1]
     trk.update(scan_of(5.1, p + [30.0, 0.0, 0.0], sigma=0.5))
     assert len(trk) == 2
+
+
+def test_hostile_measurements_are_refused_and_the_rest_used():
+    """A covariance of 1e300 raised LinAlgError and killed every vehicle's level 2 (issue 12)."""
+    import math
+
+    from uav_level2_formation.situation.tracker import MultiTargetTracker, Scan
+
+    rng = np.random.default_rng(4)
+    bads = [
+        ("cov", lambda c, p: c.__setitem__((0, 0), 1e300)),
+        ("cov", lambda c, p: c.__setitem__((0, 1), 5.0)),  # asymmetric
+        ("cov", lambda c, p: c.__setitem__((2, 2), -4.0)),  # indefinite
+        ("cov", lambda c, p: c.__setitem__((1, 1), math.inf)),
+        ("pos", lambda c, p: p.__setitem__(0, 1e30)),
+        ("pos", lambda c, p: p.__setitem__(2, math.nan)),
+    ]
+    for trial in range(60):
+        tr = MultiTargetTracker()
+        for k in range(5):
+            pos = np.array([[0.0, 0.0, 50.0], [100.0, 0.0, 50.0], [0.0, 100.0, 50.0]]) + rng.normal(0, 0.5, (3, 3))
+            cov = np.repeat(np.eye(3)[None], 3, axis=0)
+            j = int(rng.integers(0, 3))
+            _, spoil = bads[(trial + k) % len(bads)]
+            spoil(cov[j], pos[j])
+            refused = tr.update(Scan(t=0.1 * (k + 1), positions=pos, position_covariances=cov, labels=("a", "b", "c")))
+            assert len(refused) == 1 and "abc"[j] in refused[0]
+        assert tr.rejected_measurements == 5
+        for view in tr.tracks(0.5, confirmed_only=False):
+            assert np.all(np.isfinite(view.state)) and np.all(np.isfinite(view.covariance))

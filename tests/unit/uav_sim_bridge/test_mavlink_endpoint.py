@@ -644,6 +644,34 @@ def test_parameters_and_mission_count_answer_a_gcs(links):
     assert link.wait(lambda m: m.get_type() == "MISSION_COUNT").count == 0
 
 
+@pytest.mark.parametrize("vehicle_type", ["multirotor", "fixed_wing"])
+def test_sys_status_geofence_bits_as_ardupilot_without_a_fence(links, vehicle_type):
+    """Not present, not enabled, healthy: MAVProxy's fence module announces a breach when health is clear."""
+    link = links(vehicle_type, sim=KinematicSim((0.0, 0.0, 50.0)))
+    link.connect()
+    link.client.mav.request_data_stream_send(1, 1, MAV.MAV_DATA_STREAM_EXTENDED_STATUS, 5, 1)
+    for _ in range(3):
+        s = link.wait(lambda m: m.get_type() == "SYS_STATUS")
+        fence = MAV.MAV_SYS_STATUS_GEOFENCE
+        assert not s.onboard_control_sensors_present & fence
+        assert not s.onboard_control_sensors_enabled & fence
+        assert s.onboard_control_sensors_health & fence
+
+
+def test_mavlink_ftp_is_refused_at_once_with_a_nak(links):
+    link = links("fixed_wing")
+    link.connect()
+    for seq, opcode, error in ((7, 4, 10), (8, 3, 10), (9, 5, 7)):  # OpenFileRO, ListDirectory, ReadFile
+        req = seq.to_bytes(2, "little") + bytes([0, opcode, 0, 0, 0, 0]) + bytes(4) + b"@PARAM/param.pck"
+        link.client.mav.file_transfer_protocol_send(0, 1, 1, req.ljust(251, b"\0"))
+        m = link.wait(lambda m: m.get_type() == "FILE_TRANSFER_PROTOCOL", timeout=2.0)
+        p = bytes(m.payload)
+        assert int.from_bytes(p[0:2], "little") == seq + 1
+        assert (p[3], p[4], p[5], p[12]) == (129, 1, opcode, error)  # NAK, size 1, request opcode, error
+        assert m.target_system == 255 and m.target_component == 190
+    assert link.ep.stats().ftp_refused == 3
+
+
 def test_mode_tables_agree_with_pymavlink():
     for number, name in mavutil.mode_mapping_acm.items():
         if name in modes.COPTER_MODES:

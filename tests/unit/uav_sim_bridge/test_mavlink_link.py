@@ -366,13 +366,37 @@ def test_a_velocity_stream_without_new_setpoints_turns_into_a_hold():
     assert any("holding position" in t for t in b.log())
 
 
-def test_ardupilot_plane_heading_alt_speed_repositions_ahead_and_changes_speed():
+def test_ardupilot_plane_heading_alt_speed_is_guided_change_heading_altitude_and_speed():
+    fake = FakeAutopilot(mav_type=mav.MAV_TYPE_FIXED_WING)
+    fake.armed, fake.custom_mode = True, 15  # GUIDED
+    fake.position[:] = (0.0, 0.0, 100.0)
+    b = Bench(fake, plane_lookahead=300.0, reposition_period=0.5)
+    b.run(1.0)
+    b.stream(Setpoint(core.HEADING_ALT_SPEED, yaw=math.pi / 2, altitude=120.0, airspeed=16.0), 3.0)
+    heads = fake.sent("COMMAND_INT", mav.MAV_CMD_GUIDED_CHANGE_HEADING)
+    assert 5 <= len(heads) <= 7 and heads[0].param1 == 1.0  # heading type HEADING
+    assert min(heads[0].param2, 360.0 - heads[0].param2) < 1e-3  # ENU yaw pi/2 = north, no turn: no lead
+    (alt,) = fake.sent("COMMAND_INT", mav.MAV_CMD_GUIDED_CHANGE_ALTITUDE)
+    assert alt.z == pytest.approx(ORIGIN[2] + 120.0, abs=0.1) and alt.frame == mav.MAV_FRAME_GLOBAL
+    (speed,) = fake.sent("COMMAND_INT", mav.MAV_CMD_GUIDED_CHANGE_SPEED)
+    assert speed.param2 == 16.0
+    assert not fake.sent("COMMAND_INT", mav.MAV_CMD_DO_REPOSITION)
+    # turning left at 0.12 rad/s and 16 m/s: led by the bank (11 deg) over GUIDED_P (50 deg/rad) + the latency
+    b.stream(Setpoint(core.HEADING_ALT_SPEED, yaw=math.pi / 2, yaw_rate=0.12, altitude=120.0, airspeed=16.0), 1.0)
+    lead = 360.0 - fake.sent("COMMAND_INT", mav.MAV_CMD_GUIDED_CHANGE_HEADING)[-1].param2
+    bank = math.degrees(math.atan(16.0 * 0.12 / 9.80665))
+    assert lead == pytest.approx(bank / (50.0 * math.pi / 180.0) + math.degrees(0.12 * (0.25 + 0.25)), abs=0.5)
+
+
+def test_ardupilot_plane_heading_alt_speed_repositions_ahead_where_guided_change_heading_is_unsupported():
     fake = FakeAutopilot(mav_type=mav.MAV_TYPE_FIXED_WING)
     fake.armed, fake.custom_mode = True, 15
+    fake.results[mav.MAV_CMD_GUIDED_CHANGE_HEADING] = mav.MAV_RESULT_UNSUPPORTED
     fake.position[:] = (0.0, 0.0, 100.0)
     b = Bench(fake, plane_lookahead=300.0, reposition_period=1.0)
     b.run(1.0)
     b.stream(Setpoint(core.HEADING_ALT_SPEED, yaw=math.pi / 2, altitude=120.0, airspeed=16.0), 3.0)
+    assert len(fake.sent("COMMAND_INT", mav.MAV_CMD_GUIDED_CHANGE_HEADING)) == 1
     repos = fake.sent("COMMAND_INT", mav.MAV_CMD_DO_REPOSITION)
     assert 2 <= len(repos) <= 4 and repos[0].frame == mav.MAV_FRAME_GLOBAL_INT
     enu = frames.global_int_to_enu(repos[0].x, repos[0].y, round(repos[0].z * 1000), ORIGIN)

@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uav_team_common.geometry import wrap_pi
+
 __all__ = [
     "TWO_PI",
     "wrap_2pi",
@@ -54,13 +56,6 @@ def wrap_2pi(angle: ArrayLike) -> NDArray[np.float64]:
     a = np.mod(np.asarray(angle, dtype=float), TWO_PI)
     # np.mod can return exactly 2*pi for tiny negative inputs (-1e-17 % 2pi).
     return np.where(a >= TWO_PI, 0.0, a)
-
-
-def wrap_pi(angle: ArrayLike) -> NDArray[np.float64]:
-    """Wrap angles (rad) to ``(-pi, pi]``; NaN stays NaN."""
-    a = np.asarray(angle, dtype=float)
-    w = math.pi - np.mod(math.pi - a, TWO_PI)
-    return np.where(w <= -math.pi, w + TWO_PI, w)
 
 
 def _check_limits(sigma: float, fov: float, max_range: float) -> None:

@@ -10,7 +10,7 @@ What each order becomes (AutopilotSetpoint modes; ENU, SI):
 
 | order | multirotor | fixed wing (HEADING_ALT_SPEED guidance flown here) |
 |---|---|---|
-| takeoff(alt) | TAKEOFF to (x0, y0, alt) | airborne: a climb, loitering about where it was ordered; on the ground: refused |
+| takeoff(alt) | TAKEOFF to (x0, y0, alt) | airborne: a climb, loitering about where it was ordered; on the ground: the autopilot's TAKEOFF (ArduPilot / PX4), refused where it has none (the simulator's) |
 | goto(p, v) | POSITION p at v | straight to p, then orbit p at the loiter radius |
 | orbit(c, r, dir) | VELOCITY along the orbit vector field | the orbit vector field |
 | follow_guidance | level-2 guidance (heading rate / acceleration / velocity / heading) | the same |
@@ -43,6 +43,12 @@ returns (0 disables the return). The return timer runs only once guidance has
 been received under the current follow order: waiting for level 2 to start is
 not a loss.
 
+Link: while the autopilot's link is down (`set_link(False, ...)`, from
+autopilot/status link_ok) every order is refused with that reason: it could not
+reach the autopilot, and the state it would act on is stale. A fixed wing takes
+off from the ground only where the autopilot can (`set_ground_takeoff`: ArduPilot
+and PX4 have a TAKEOFF; the simulator's fixed wings need a launch).
+
 Progress: `phase` (what the vehicle is doing), `complete` (the order has done
 what it was for: arrived, on the orbit, at altitude, landed) and `progress`
 (e.g. the distance to go); every phase change is queued as an event the node logs.
@@ -52,42 +58,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum, StrEnum
 
 import numpy as np
 
 from uav_level1_vehicle.core.envelope import FIXED_WING, MULTIROTOR, Envelope, Geofence, VehicleType, fmt_point
+from uav_team_common.geometry import wrap_pi_f as wrap_pi
+from uav_team_common.vocabulary import Order, SetpointMode
 
 NAN = float("nan")
 
 
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
-
-
-class Order(StrEnum):
-    """The orders of VehicleCommand (same strings as its ORDER_* constants)."""
-
-    TAKEOFF = "takeoff"
-    GOTO = "goto"
-    HOLD = "hold"
-    ORBIT = "orbit"
-    LAND = "land"
-    RTL = "rtl"
-    FOLLOW_GUIDANCE = "follow_guidance"
-
-
-class SetpointMode(IntEnum):
-    """AutopilotSetpoint.MODE_* (the node checks the values against the message at import)."""
-
-    HOLD = 0
-    HEADING_ALT_SPEED = 1
-    POSITION = 2
-    VELOCITY = 3
-    TAKEOFF = 4
-    LAND = 5
-    RETURN = 6
+def refusal_passes(why: str) -> bool:
+    """A refusal of `VehicleController.check` that names a state which passes - the vehicle type not known
+    yet, no state estimate yet, the autopilot link down (each worded so, the last two with "retry"): an
+    order refused so may be given again; any other refusal will not change by waiting."""
+    return "type is not known" in why or "no state" in why or "retry" in why
 
 
 @dataclass(frozen=True)
@@ -248,6 +233,10 @@ class VehicleController:
         self._last_t: float | None = None
         self._guidance_seen = False
         self._lost_since: float | None = None
+        self.link_ok: bool | None = None  # None: no autopilot/status yet (not refused for that)
+        self.link_detail = ""
+        self.ground_takeoff = False  # the autopilot can take a fixed wing off the ground (TAKEOFF)
+        self._ground_takeoff_active = False
 
     # -- context --------------------------------------------------------------------
     @property
@@ -262,6 +251,16 @@ class VehicleController:
         if old is not None:  # a different vehicle answers now: start over from a hold
             self._events.append(f"vehicle type changed from {old} to {vtype}: holding")
             self._apply_hold()
+
+    def set_link(self, ok: bool, detail: str = "") -> None:
+        """The autopilot link state (autopilot/status link_ok); a change is an event."""
+        if ok != self.link_ok and self.link_ok is not None:
+            self._events.append("autopilot link " + ("back" if ok else "lost") + (f" ({detail})" if detail else ""))
+        self.link_ok, self.link_detail = ok, detail
+
+    def set_ground_takeoff(self, capable: bool) -> None:
+        """Whether the autopilot takes a fixed wing off the ground itself (ArduPlane / PX4 TAKEOFF)."""
+        self.ground_takeoff = capable
 
     def set_home(self, position, explicit: bool = False) -> None:
         """Home (m, ENU). `explicit`: set by the user, so a multirotor's RETURN is sent there too
@@ -291,6 +290,12 @@ class VehicleController:
     def check(self, req: OrderRequest, s: VehicleSnapshot | None) -> str:
         """'' if the order is feasible now, else the reason it is refused."""
         o = req.order
+        if self.link_ok is False:
+            return (
+                "the autopilot link is down (autopilot/status link_ok false"
+                + (f": {self.link_detail}" if self.link_detail else "")
+                + "): the order cannot reach the autopilot and the vehicle state is stale; retry when the link is back"
+            )
         if o is Order.HOLD:
             return ""
         if o is Order.FOLLOW_GUIDANCE:
@@ -314,8 +319,12 @@ class VehicleController:
         if o is Order.TAKEOFF:
             if not _given(req.altitude):
                 return "takeoff needs a finite altitude"
-            if vt is VehicleType.FIXED_WING and ground:
-                return "a fixed wing on the ground cannot take off here (no launch or runway take-off); launch it"
+            if vt is VehicleType.FIXED_WING and ground and not self.ground_takeoff:
+                return (
+                    "a fixed wing on the ground cannot take off with this autopilot (it has no runway or "
+                    "catapult take-off: the simulator's fixed wings need a launch); launch it, or fly it with "
+                    "an ArduPilot / PX4 autopilot"
+                )
             return fence.altitude_violation(req.altitude) or fence.point_violation(
                 float(s.position[0]), float(s.position[1]), "the take-off position"
             )
@@ -443,6 +452,10 @@ class VehicleController:
         self._start(Order.TAKEOFF, f"climbing to {altitude:g} m")
         x, y = float(s.position[0]), float(s.position[1])
         self._target = (x, y, altitude)
+        self._ground_takeoff_active = False
+        if self.vehicle_type is VehicleType.FIXED_WING and self.on_ground(s):
+            self._ground_takeoff_active = True  # check() allowed it: the autopilot's own take-off
+            return f"fixed wing on the ground: the autopilot's take-off to {altitude:g} m, then it loiters there"
         if self.vehicle_type is VehicleType.FIXED_WING:
             self._circle = self._circle_left_of(s, altitude)
             return f"airborne fixed wing: climbing to {altitude:g} m in a loiter"
@@ -552,7 +565,7 @@ class VehicleController:
             if self._at_altitude(s, alt):
                 self._set_phase(f"at {alt:g} m" + ("" if mr else ", loitering"), complete=True)
             self.progress = f"{alt - float(s.position[2]):.1f} m to climb"
-            if mr:
+            if mr or self._ground_takeoff_active:
                 return _autopilot_mode(SetpointMode.TAKEOFF, "takeoff", self._target)
             assert self._circle is not None
             return self._fly_circle(s, self._circle, "takeoff")

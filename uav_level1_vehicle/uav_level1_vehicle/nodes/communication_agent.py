@@ -16,7 +16,7 @@ from rclpy.node import Node
 from uav_level1_vehicle import names
 from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_turn_rate
 from uav_level1_vehicle.core.neighbors import NeighborTracker, Report, report_is_valid
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import Neighbor, NeighborTable, TeamBroadcast, VehicleState
 
@@ -25,13 +25,15 @@ PARAMS = (
     Param("expiry", 2.0, "A neighbour not heard from for this long leaves the table", "s", 0.05, 600.0),
     Param("quality_window", 50, "Broadcasts per neighbour over which link quality is measured", "", 2, 10000),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "expiry")
 
 
 class CommunicationAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("communication_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.tracker = NeighborTracker(self.vehicle_id, p["expiry"], p["quality_window"])
         self.state: VehicleState | None = None
         self.seq = 0
@@ -39,7 +41,15 @@ class CommunicationAgent(Node):
         self.pub_table = self.create_publisher(NeighborTable, names.COMM_NEIGHBORS, names.SENSOR_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(TeamBroadcast, names.COMM_RX, self._on_rx, names.SENSOR_QOS)
-        self.create_timer(1.0 / p["rate"], self._tick)
+        self._tick_timer = self.create_timer(1.0 / p["rate"], self._tick)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._tick_timer, v),
+                "expiry": lambda v: setattr(self.tracker, "expiry", v),
+            },
+        )
 
     def _on_state(self, msg: VehicleState) -> None:
         if state_is_finite(msg):

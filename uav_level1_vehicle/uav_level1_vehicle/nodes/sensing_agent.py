@@ -127,6 +127,8 @@ DYNAMIC = (
     "detection_position_sigma",
     "detection_velocity_sigma",
 )
+#: What gen_config.py marks live (the rest is read-only).
+LIVE = DYNAMIC
 
 
 def _detector(p: dict) -> DetectorModel:
@@ -141,11 +143,14 @@ def _detector(p: dict) -> DetectorModel:
     return m
 
 
+MAX_EXTRAPOLATION = 5.0  # s: ground-truth objects stamped further from now are not used
+
+
 class SensingAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("sensing_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         noise = NoiseModel(
             p["position_sigma"],
             p["velocity_sigma"],
@@ -176,7 +181,9 @@ class SensingAgent(Node):
         self.pub_state = self.create_publisher(VehicleState, names.STATE, names.SENSOR_QOS)
         self.pub_bearings = self.create_publisher(BearingArray, names.BEARINGS, names.SENSOR_QOS)
         self.pub_detections = self.create_publisher(DetectionArray, names.DETECTIONS, names.SENSOR_QOS)
-        self.create_subscription(Odometry, names.SIM_ODOM, self._on_odom, names.ODOM_QOS)
+        # best effort, depth 5 (not ODOM_QOS's 1): a lockstep tick sends 2-3 odometry messages at once and a
+        # depth-1 reader kept only the newest (state at 20 of its 50 Hz); one state per odometry (ARCHITECTURE 3.3)
+        self.create_subscription(Odometry, names.SIM_ODOM, self._on_odom, names.SENSOR_QOS)
         self.create_subscription(NavSatFix, names.SIM_GPS, self._on_gps, names.SENSOR_QOS)
         self.create_subscription(TrackArray, names.SIM_GROUND_TRUTH, self._on_truth, names.SENSOR_QOS)
         self.create_subscription(AutopilotStatus, names.AUTOPILOT_STATUS, self._on_status, names.COMMAND_QOS)
@@ -326,7 +333,8 @@ class SensingAgent(Node):
         vel = np.array([(tr.velocity.x, tr.velocity.y, tr.velocity.z) for tr in trs])
         dt = np.array([t - stamp_to_s(tr.header.stamp) for tr in trs])[:, None]
         vel_ok = np.where(np.isfinite(vel), vel, 0.0)
-        ok = np.all(np.isfinite(pos), axis=1)
+        # an object stamped far from now is not extrapolated (a stamp of 2^31 s put detections 4e7 m away)
+        ok = np.all(np.isfinite(pos), axis=1) & (np.abs(dt[:, 0]) <= MAX_EXTRAPOLATION)
         return WorldObjects(
             ids=tuple(tr.track_id for tr, k in zip(trs, ok, strict=True) if k),
             classes=np.array([tr.object_class for tr in trs], dtype=int)[ok],

@@ -35,9 +35,9 @@ from uav_level1_vehicle.core.vehicle_control import (
     VehicleController,
     VehicleSnapshot,
 )
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, replaced, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, GuidanceCommand, VehicleState
+from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, GuidanceCommand, VehicleState
 from uav_team_msgs.srv import VehicleCommand
 
 for _m in SetpointMode:  # the core's mode numbers are the message's
@@ -135,6 +135,8 @@ PARAMS = (
     Param("multirotor_arrival_radius", 2.0, "Multirotor: goto complete within this distance", "m", 0.1, 1000.0),
     Param("multirotor_altitude_tolerance", 1.0, "Multirotor: an altitude is reached within this", "m", 0.1, 1000.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("guidance_timeout", "lockstep_guidance_lag", "lockstep_wait_max", "resend_period")
 
 
 def config_from_params(p: dict) -> tuple[ControllerConfig, VehicleType | None]:
@@ -187,7 +189,7 @@ class VehicleControlAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("vehicle_control_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         cfg, forced_type = config_from_params(p)
         self.type_from_status = forced_type is None
         self.ctrl = VehicleController(cfg, forced_type)
@@ -216,7 +218,20 @@ class VehicleControlAgent(Node):
         self.held_ticks = 0
         self.resend_period = p["resend_period"]
         self._last_pub_wall = time.monotonic()
-        self.create_timer(p["resend_period"], self._resend, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._resend_timer = self.create_timer(
+            p["resend_period"], self._resend, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+        on_set(
+            self,
+            PARAMS,
+            {
+                "guidance_timeout": self._set_guidance_timeout,
+                "lockstep_guidance_lag": lambda v: setattr(self, "lockstep_lag", v),
+                "lockstep_wait_max": lambda v: setattr(self, "lockstep_wait_max", v),
+                "resend_period": self._set_resend_period,
+            },
+        )
         fence = cfg.geofence
         self.get_logger().info(
             f"vehicle type {forced_type or 'from autopilot/status'}; geofence {fence.describe()}, "
@@ -245,6 +260,14 @@ class VehicleControlAgent(Node):
 
     def _on_status(self, msg: AutopilotStatus) -> None:
         self.armed = msg.armed
+        if msg.link_ok != self.ctrl.link_ok:
+            detail = "heartbeat loss" if FaultReport.FAULT_HEARTBEAT_LOSS in msg.active_faults else ""
+            self.ctrl.set_link(bool(msg.link_ok), detail)
+            self._log_events()
+        # ArduPilot and PX4 take a fixed wing off the ground themselves (TAKEOFF); the simulator's cannot.
+        self.ctrl.set_ground_takeoff(
+            msg.autopilot_type in (AutopilotStatus.AUTOPILOT_ARDUPILOT, AutopilotStatus.AUTOPILOT_PX4)
+        )
         if not self.type_from_status or msg.vehicle_model == self.model:
             return
         self.model = msg.vehicle_model
@@ -340,6 +363,14 @@ class VehicleControlAgent(Node):
     def _log_events(self) -> None:
         for e in self.ctrl.drain_events():
             self.get_logger().info(f"phase: {e}")
+
+    def _set_guidance_timeout(self, timeout: float) -> None:
+        self.guidance_timeout = timeout  # lockstep pacing
+        self.ctrl.config = replaced(self.ctrl.config, guidance_timeout=timeout)  # the controller's hold rule
+
+    def _set_resend_period(self, period: float) -> None:
+        self.resend_period = period
+        set_timer_rate(self._resend_timer, 1.0 / period)
 
     def _resend(self) -> None:
         if time.monotonic() - self._last_pub_wall >= self.resend_period:

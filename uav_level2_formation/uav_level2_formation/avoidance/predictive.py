@@ -43,6 +43,17 @@ vehicle, the obstacle's radius plus a clearance for an obstacle).  Then:
    those within 0.5 m of the best, the one closest to the nominal command) --
    the best escape the model knows, reported as ``"no_clear_manoeuvre"``.
 
+Wind (issue 13).  In wind the ground track of a vehicle at constant
+airspeed and heading rate is a trochoid, not a circle: predicting it as a
+ground circle at its current ground speed and turn rate is wrong by tens of
+metres over 15 s at 4 m/s, and a ring of circling team mates looks like a
+conflict that is not there (radii 45-214 m instead of 110-130 m on the
+JSBSim MAV at 4 m/s).  With ``wind`` the prediction runs in the air mass,
+where that motion *is* a circle and a common wind drops out of every
+distance; a fixed obstacle then moves at -wind.  ``trigger`` (below
+``margin``) makes the filter act only on a predicted intrusion, and
+:class:`InterventionCounter` counts what it did.
+
 What it does not guarantee: the prediction assumes every threat keeps its
 current turn rate for the horizon; a team mate that changes its manoeuvre
 (they all run this filter) or an obstacle that turns makes the prediction
@@ -62,7 +73,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["PredictiveConfig", "Intervention", "TurnRateEstimator", "filter_turn_rate", "REASON_CONFLICT"]
+__all__ = [
+    "PredictiveConfig",
+    "Intervention",
+    "InterventionCounter",
+    "TurnRateEstimator",
+    "filter_turn_rate",
+    "REASON_CONFLICT",
+    "REASON_NO_CLEAR",
+]
 
 REASON_CONFLICT = "predicted_conflict"
 REASON_NO_CLEAR = "no_clear_manoeuvre"
@@ -84,6 +103,11 @@ class PredictiveConfig:
         n_candidates: turn rates evenly over [-w_max, w_max] (odd, >= 3, so
             that 0 is one of them).
         right_bias: preference for right turns, fraction of w_max (>= 0).
+        trigger: the nominal command is changed only when its predicted
+            clearance is below this, m (None = ``margin``, the behaviour
+            before issue 13).  ``trigger < margin`` makes the filter a
+            hysteresis: it acts on a real predicted intrusion (0: into the
+            required distance itself) and then resolves it with ``margin``.
     """
 
     horizon: float = 15.0
@@ -93,6 +117,12 @@ class PredictiveConfig:
     tau: float = 1.2
     n_candidates: int = 9
     right_bias: float = 0.05
+    trigger: float | None = None
+
+    @property
+    def trigger_margin(self) -> float:
+        """Clearance below which the filter intervenes, m (``trigger``, or ``margin`` when None)."""
+        return self.margin if self.trigger is None else float(self.trigger)
 
     def validate(self) -> PredictiveConfig:
         for name in ("horizon", "step", "tau"):
@@ -103,6 +133,8 @@ class PredictiveConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if self.trigger is not None and not (math.isfinite(self.trigger) and 0.0 <= self.trigger <= self.margin):
+            raise ValueError(f"trigger must be finite and in [0, margin = {self.margin}] m, got {self.trigger!r}")
         if self.step > self.horizon:
             raise ValueError(f"step ({self.step} s) must not exceed horizon ({self.horizon} s)")
         if self.horizon / self.step > 2000:
@@ -148,6 +180,7 @@ def filter_turn_rate(
     threat_turn_rates: ArrayLike,
     required: ArrayLike,
     config: PredictiveConfig = PredictiveConfig(),
+    wind: ArrayLike | None = None,
 ) -> tuple[float, Intervention | None]:
     """Return ``(omega_safe, intervention)`` for one vehicle (see the module docstring).
 
@@ -161,6 +194,12 @@ def filter_turn_rate(
         required: (M,) m, the distance each threat must be kept at (> 0).
         config: prediction parameters (validated by the caller once; see
             :meth:`PredictiveConfig.validate`).
+        wind: (2|3,) m/s ENU, the wind estimate, or None (0).  With a wind
+            the prediction runs in the air mass ("Wind" in the module
+            docstring): every velocity minus the wind, so a fixed wing at
+            constant airspeed and heading rate flies an exact circle there;
+            the turn rates must then be heading rates (the coordinated-turn
+            rate g tan(bank) / V, as the stack's vehicles report it).
 
     Returns:
         ``(omega_cmd, None)`` -- the same object -- when the nominal command
@@ -187,6 +226,12 @@ def filter_turn_rate(
     idx = np.flatnonzero(valid)
     pj, vj, req = pj[idx], vj[idx], req[idx]
     wj = np.where(np.isfinite(wj[idx]), wj[idx], 0.0)
+    if wind is not None:
+        w3 = np.zeros(3)
+        wv = np.asarray(wind, dtype=float).reshape(-1)[:3]
+        w3[: wv.size] = np.where(np.isfinite(wv), wv, 0.0)
+        w3[2] = 0.0  # a horizontal wind: climb rates stay as they are
+        v0, vj = v0 - w3, vj - w3[None, :]
 
     c = config
     k = max(1, int(round(c.horizon / c.step)))
@@ -220,7 +265,7 @@ def filter_turn_rate(
     slack = d - req[None, None, :]
     clear = slack.min(axis=(1, 2))  # (C,)
     nominal_clear = float(clear[-1])
-    if nominal_clear >= c.margin:
+    if nominal_clear >= c.trigger_margin:
         return omega_cmd, None
 
     left = cands > 1e-9
@@ -245,6 +290,32 @@ def filter_turn_rate(
         omega_safe=float(cands[i]),
         reason=reason,
     )
+
+
+@dataclass
+class InterventionCounter:
+    """Counts the filter's interventions (commands it changed), in total and by reason.
+
+    ``record(why)`` takes the second value :func:`filter_turn_rate` returned
+    (None = passed unchanged) and returns whether it was an intervention.
+    """
+
+    calls: int = 0
+    interventions: int = 0
+    by_reason: dict[str, int] | None = None
+
+    def record(self, why: Intervention | None) -> bool:
+        self.calls += 1
+        if why is None:
+            return False
+        self.interventions += 1
+        if self.by_reason is None:
+            self.by_reason = {}
+        self.by_reason[why.reason] = self.by_reason.get(why.reason, 0) + 1
+        return True
+
+    def as_dict(self) -> dict[str, object]:
+        return {"calls": self.calls, "interventions": self.interventions, "by_reason": dict(self.by_reason or {})}
 
 
 class TurnRateEstimator:

@@ -65,6 +65,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uav_team_common.geometry import wrap_pi_f as _wrap_pi
+
 __all__ = ["SeparationIntervention", "filter_heading_rate"]
 
 REASON_INSIDE: str = "inside_safety_radius"
@@ -224,12 +226,3 @@ def _as3(a: np.ndarray) -> np.ndarray:
     if a.shape[1] == 2:
         a = np.hstack([a, np.zeros((a.shape[0], 1))])
     return a
-
-
-def _wrap_pi(a: float) -> float:
-    w = math.pi - math.fmod(math.pi - a, 2.0 * math.pi)
-    if w > math.pi:
-        w -= 2.0 * math.pi
-    elif w <= -math.pi:
-        w += 2.0 * math.pi
-    return w

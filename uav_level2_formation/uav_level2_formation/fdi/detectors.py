@@ -53,6 +53,27 @@ stuck surface is active (a stuck aileron rolling the aircraft into a descending
 spiral would otherwise read as an engine failure).
 Inputs with NaN or inf are rejected with a reason (and counted), never used.
 Each fault is reported once when detected and once when it clears.
+
+Trust in the evidence (a starved process must not read as a failed vehicle: on a
+loaded machine, engine-out blips of 0.2-0.6 s removed three of five healthy
+vehicles for good). Evidence for engine out, stuck surface and GPS bias is only
+accumulated while the detector's inputs are fresh and its own loop is on time:
+- the newest state is at most `input_max_age` old and the newest autopilot status
+  at most `status_max_age` (at the check's time);
+- consecutive states are at most `max_input_gap` apart (a gap restarts the
+  filters: the energy rate across a gap is not a measurement);
+- the check runs within `loop_late_factor` x its period of the previous one in
+  the node's clock, and within `loop_wall_late` s of wall time (`check(now, wall)`).
+Any violation makes the detector *degraded* for `settle` s: the persistence
+count pauses (what is seen then is neither evidence nor its absence), and a late
+loop also defers the timeouts (GPS, heartbeat, comm) - silence seen by a late
+loop is the loop's, not the link's. A fault needs `*_confirm` s of symptom in
+*trusted* time, with at least `min_state_rate` states per trusted second
+(confirmation of a sticky fault such as engine out). An engine-out alarm whose energy balance has been
+normal again for `engine_retract_time` s (fresh inputs, airspeed above 5 m/s,
+throttle above 0.2) is *retracted*: a Detection with ``retracted`` set, which
+FDI reports as a clearing that requests a re-plan (level 3 re-admits the vehicle
+even though engine out is sticky). `degraded_reason` says why, for /diagnostics.
 """
 
 from __future__ import annotations
@@ -112,11 +133,23 @@ class FdiConfig:
     gps_bias_confirm: float = 0.3  # s the step must persist
     # comm
     comm_timeout: float = 3.0  # s without hearing any neighbour
+    # trust in the evidence (module docstring)
+    input_max_age: float = 1.0  # s, newest state at most this old at a check
+    status_max_age: float = 1.5  # s, newest autopilot status at most this old (5 Hz nominal)
+    max_input_gap: float = 0.5  # s between consecutive states
+    loop_period: float = 0.1  # s, the check period (the node's rate)
+    loop_late_factor: float = 5.0  # a check later than this many periods (ROS time) after the last one: degraded
+    loop_wall_late: float = 1.0  # s of wall time between checks that is a stalled process (lockstep: sim time waits)
+    settle: float = 0.5  # s degraded after any violation
+    min_state_rate: float = 5.0  # Hz of states within a persistence window
+    engine_retract_time: float = 5.0  # s of a normal energy balance that retract an engine-out alarm
 
     def validate(self) -> None:
         for name in (
             "engine_confirm", "energy_tau", "heartbeat_timeout", "gps_timeout", "surface_lag", "surface_tau",
             "surface_confirm", "gps_bias_tau", "gps_bias_baseline_tau", "gps_bias_confirm", "comm_timeout",
+            "input_max_age", "status_max_age", "max_input_gap", "loop_period", "settle", "engine_retract_time",
+            "loop_wall_late",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -144,6 +177,10 @@ class FdiConfig:
             )
         if not (math.isfinite(self.engine_residual) and self.engine_residual < 0):
             raise ValueError(f"engine_residual must be a negative number of W/kg, got {self.engine_residual}")
+        if not (math.isfinite(self.loop_late_factor) and self.loop_late_factor > 1.0):
+            raise ValueError(f"loop_late_factor must be a finite number > 1, got {self.loop_late_factor}")
+        if not (math.isfinite(self.min_state_rate) and self.min_state_rate >= 0.0):
+            raise ValueError(f"min_state_rate must be a finite number >= 0 Hz, got {self.min_state_rate}")
 
 
 @dataclass(frozen=True)
@@ -155,6 +192,7 @@ class Detection:
     residual: float
     threshold: float
     description: str
+    retracted: bool = False  # a clearing that withdraws a false alarm (re-admit the vehicle, even for a sticky fault)
 
 
 class SurfaceResidual:
@@ -277,6 +315,17 @@ class FaultDetector:
         self._heard_t: float | None = None  # newest time any neighbour was heard
         self.rejected: dict[str, int] = {}
         self.last_rejection = ""
+        # trust in the evidence (module docstring)
+        self._degraded_until = -math.inf
+        self._loop_degraded_until = -math.inf
+        self.degraded_reason = ""
+        self.degraded_events = 0
+        self._last_check: tuple[float, float | None] | None = None  # (now, wall) of the previous check
+        self._state_times: list[float] = []  # state stamps of the last persistence window (sample-rate check)
+        self._retract_since: float | None = None
+        self._acc: dict[int, float] = {ENGINE_OUT: 0.0, SURFACE_STUCK: 0.0, GPS_BIAS: 0.0}  # trusted s of evidence
+        self._prev_evidence: dict[int, tuple[float, bool]] = {}
+        self._engine_alarm = False  # an engine-out alarm was raised and not retracted
 
     def _reject(self, source: str, why: str) -> str:
         self.rejected[source] = self.rejected.get(source, 0) + 1
@@ -313,6 +362,9 @@ class FaultDetector:
             pv = np.asarray(position, dtype=float), np.asarray(velocity, dtype=float)
             if not (np.all(np.isfinite(pv[0])) and np.all(np.isfinite(pv[1]))):
                 return self._reject("state", "non-finite position or velocity")
+        if self._prev is not None and t - self._prev[0] > self.cfg.max_input_gap:
+            self._degrade(t, f"state gap of {t - self._prev[0]:.2f} s (max {self.cfg.max_input_gap:g} s)")
+            self._prev = None  # the energy rate across a gap is not a measurement: restart the derivative
         if self._prev is not None and t > self._prev[0]:
             dt = t - self._prev[0]
             edot = airspeed * (airspeed - self._prev[1]) / dt + G * climb_rate
@@ -322,7 +374,10 @@ class FaultDetector:
                 r = edot - self.expected_energy_rate(airspeed, self._throttle, roll)
                 self._residual += a * (r - self._residual)
         self._prev = (t, airspeed)
-        self._state_t = t
+        self._state_t = t if self._state_t is None else max(self._state_t, t)
+        self._state_times.append(t)
+        if len(self._state_times) > 4096:
+            del self._state_times[:2048]
         self._gps_valid = gps_valid
         if math.isfinite(yaw):
             self.surface.on_state(t, yaw, roll, airspeed, float(pv[0][2]) if pv is not None else math.nan)
@@ -387,15 +442,6 @@ class FaultDetector:
             return [Detection(fault, False, now, onset, residual, threshold, f"cleared: {text}")]
         return []
 
-    def _persist(self, fault: int, bad: bool, t: float, now: float, confirm: float) -> tuple[bool, float]:
-        """(confirmed, onset): `bad` must have held since the onset for `confirm` seconds."""
-        if bad and self._since[fault] is None:
-            self._since[fault] = t
-        elif not bad:
-            self._since[fault] = None
-        since = self._since[fault]
-        return since is not None and now - since >= confirm, since if since is not None else now
-
     def residuals(self, now: float) -> dict[int, tuple[float, float, bool, str]]:
         """Per detector: (residual, threshold, evaluated, unit) at time `now` (for diagnostics)."""
         c = self.cfg
@@ -416,25 +462,105 @@ class FaultDetector:
             HEARTBEAT_LOSS: (hb, c.heartbeat_timeout, self._status_t is not None, "s"),
         }
 
-    def check(self, now: float) -> list[Detection]:
-        """New detections and clearings at time `now`."""
+    def _degrade(self, t: float, why: str, loop: bool = False) -> None:
+        """Evidence is not trusted until t + settle: persistence restarts (module docstring). A late loop
+        (`loop`) also defers the timeouts; stale or gapped inputs only stop the residual detectors."""
+        if t + self.cfg.settle > self._degraded_until:
+            self._degraded_until = t + self.cfg.settle
+        if loop and t + self.cfg.settle > self._loop_degraded_until:
+            self._loop_degraded_until = t + self.cfg.settle
+        self.degraded_reason = why
+        self.degraded_events += 1
+        self._retract_since = None
+
+    def degraded(self, now: float) -> bool:
+        return now < self._degraded_until
+
+    def _trust(self, now: float, wall: float | None) -> bool:
+        """Check inputs' freshness and the loop's timing at this check; False while degraded."""
+        c = self.cfg
+        late = c.loop_late_factor * c.loop_period
+        if self._last_check is not None:
+            t0, w0 = self._last_check
+            if now - t0 > late:
+                self._degrade(
+                    now, f"FDI loop late: {now - t0:.2f} s since the last check (period {c.loop_period:g} s)", loop=True
+                )
+            elif wall is not None and w0 is not None and wall - w0 > c.loop_wall_late:
+                self._degrade(now, f"FDI loop late: {wall - w0:.2f} s of wall time since the last check", loop=True)
+        self._last_check = (now, wall)
+        if self._state_t is not None and now - self._state_t > c.input_max_age:
+            self._degrade(now, f"state {now - self._state_t:.2f} s old (max {c.input_max_age:g} s)")
+        elif self._status_t is not None and now - self._status_t > c.status_max_age:
+            self._degrade(now, f"autopilot status {now - self._status_t:.2f} s old (max {c.status_max_age:g} s)")
+        return not self.degraded(now)
+
+    def _evidence(
+        self, fault: int, bad: bool, trusted: bool, t: float, now: float, confirm: float
+    ) -> tuple[bool, float]:
+        """(confirmed, onset): `bad` for `confirm` s of *trusted* time since the onset. Degraded checks pause the
+        count (neither evidence nor its absence: a burst after a stall is not a measurement); a trusted check
+        without the symptom ends it. The window must also hold min_state_rate states per trusted second."""
+        prev = self._prev_evidence.get(fault)
+        counting = False
+        if trusted and bad:
+            if self._since[fault] is None:
+                self._since[fault], self._acc[fault] = t, 0.0
+            elif prev is not None and prev[1]:
+                self._acc[fault] += now - prev[0]
+            counting = True
+        elif trusted:
+            self._since[fault], self._acc[fault] = None, 0.0
+        self._prev_evidence[fault] = (now, counting)
+        since = self._since[fault]
+        if since is None:
+            return False, now
+        acc = self._acc[fault]
+        n = sum(1 for x in self._state_times if since <= x <= now)
+        dense = self.cfg.min_state_rate <= 0.0 or n >= self.cfg.min_state_rate * acc * 0.999
+        return acc >= confirm - 1e-9 and dense, since
+
+    def check(self, now: float, wall: float | None = None) -> list[Detection]:
+        """New detections and clearings at time `now` (ROS time of the check; `wall`: monotonic wall time)."""
         c, out = self.cfg, []
+        trusted = self._trust(now, wall)
         # engine: energy falling at full throttle (not evaluated outside the bank envelope: see isolation)
         if self._state_t is not None and self._throttle is not None and self.engine_model_applies:
             r = self.energy_residual
             lateral = self.surface.over_bank or SURFACE_STUCK in self.active  # outside the model's envelope
             bad = r < c.engine_residual and not lateral
-            confirmed, onset = self._persist(ENGINE_OUT, bad, self._state_t, now, c.engine_confirm)
+            confirmed, onset = self._evidence(ENGINE_OUT, bad, trusted, self._state_t, now, c.engine_confirm)
             recovered = r > 0.5 * c.engine_residual
-            if confirmed or (ENGINE_OUT in self.active and recovered):
+            if confirmed or (ENGINE_OUT in self.active and recovered and trusted):
                 out += self._set(
                     ENGINE_OUT, confirmed, now, onset, r, c.engine_residual,
                     f"energy residual {r:.1f} W/kg < {c.engine_residual:g} W/kg (energy rate {self._edot:.1f} W/kg at throttle {self._throttle:.2f})",
                 )  # fmt: skip
+            if ENGINE_OUT in self.active:
+                self._engine_alarm = True
+                self._retract_since = None
+            elif self._engine_alarm:  # cleared: retract the alarm once the energy balance stays normal
+                normal = (
+                    trusted and recovered and self._prev is not None and self._prev[1] > 5.0 and self._throttle > 0.2
+                )
+                if not normal:
+                    self._retract_since = None
+                elif self._retract_since is None:
+                    self._retract_since = now
+                elif now - self._retract_since >= c.engine_retract_time:
+                    self._engine_alarm, self._retract_since = False, None
+                    out.append(
+                        Detection(
+                            ENGINE_OUT, False, now, now, r, c.engine_residual,
+                            f"false alarm retracted: energy balance normal for {c.engine_retract_time:g} s "
+                            f"(residual {r:.1f} W/kg, throttle {self._throttle:.2f})",
+                            retracted=True,
+                        )
+                    )  # fmt: skip
         # stuck surface: the turn rate does not follow the heading loop's reference
         if self._state_t is not None:
             sr = self.surface
-            confirmed, onset = self._persist(SURFACE_STUCK, sr.bad, self._state_t, now, c.surface_confirm)
+            confirmed, onset = self._evidence(SURFACE_STUCK, sr.bad, trusted, self._state_t, now, c.surface_confirm)
             # latched until the loop is seen working again (not merely unmonitored)
             recovered = sr.evaluated and abs(sr.residual) < 0.5 * c.surface_residual and not sr.over_bank
             if confirmed or (SURFACE_STUCK in self.active and recovered):
@@ -447,7 +573,8 @@ class FaultDetector:
         if self._state_t is not None:
             gb = self.gps_bias
             r = gb.residual
-            confirmed, onset = self._persist(GPS_BIAS, r > c.gps_bias_threshold, self._state_t, now, c.gps_bias_confirm)
+            bad = r > c.gps_bias_threshold
+            confirmed, onset = self._evidence(GPS_BIAS, bad, trusted, self._state_t, now, c.gps_bias_confirm)
             if confirmed or (GPS_BIAS in self.active and r < 0.5 * c.gps_bias_threshold):
                 e, n = (float(x) for x in gb.step)
                 out += self._set(
@@ -455,6 +582,8 @@ class FaultDetector:
                     f"GPS error stepped by {r:.1f} m (east {e:+.1f}, north {n:+.1f}; threshold {c.gps_bias_threshold:g} m)",
                 )  # fmt: skip
             gb.frozen = GPS_BIAS in self.active or self._since[GPS_BIAS] is not None
+        if now < self._loop_degraded_until:  # silence seen by a late loop is the loop's, not the link's: defer
+            return out
         # comm link: no neighbour heard
         if self._heard_t is not None:
             age = now - self._heard_t

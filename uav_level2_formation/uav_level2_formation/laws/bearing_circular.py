@@ -96,6 +96,44 @@ re-spacing -- and even spacing is out of reach in wind anyway.
 ``ground_frame = 0`` is the seed's law on heading-relative bearings,
 literally.
 
+Held bearings (issue 13; :func:`first_order_hold`, :class:`HeldBearings`)
+--------------------------------------------------------------------------
+The sensor keeps the seed's 1 s period; the law runs at 10 Hz.  A held
+bearing is relative to the heading and is stale by the own turn since the
+sample (~9 deg at the equilibrium rate).  Remedy: a first-order hold in the
+world frame -- the sample's line of sight alpha + psi_s, extrapolated at its
+rate from the last two samples, seen from the current heading.  It is exact
+on the equilibrium circle, where every line of sight turns at omega.  The
+simpler propagation with the own heading change alone was measured worse:
+it lags every line of sight by omega * age there (R +4.5 % at n = 3; 8 of 8
+n = 12 starts stuck).  No range, no extra sensing: bearing-only still.
+
+Large teams (``normalize_agents``)
+----------------------------------
+Eq. (3) sums n_i agent bearings against one target bearing; the target's
+weight rho / (rho + n_i) is 0.02-0.2 at n = 20, and rings of the agents' own
+(one vehicle inside, uneven gaps) then hold for thousands of seconds -- even
+with fresh 0.1 s bearings (measured).  With ``normalize_agents = c`` (default
+2) eq. (3) uses rho_eff = c rho n_i: the agents enter as their mean, weighted
+1/c against rho.  The evenly spaced circle remains the equilibrium (each
+agent's mean bearing is pi/2 there), R = 2V/(pi k) is unchanged, and 8 of 8
+random starts converged at n = 12 and 20 for rho = 0.5 and 5 (1500 s).
+
+Target frame and speed hold (:func:`target_frame_commands`, the default)
+------------------------------------------------------------------------
+The law is flown on the path relative to the target: bearings from the
+course of v_rel = v_g - v_T, eq. (3) -> the relative-path curvature, the
+airspeed that makes |v_rel| = V (within ``airspeed_min..airspeed_max``:
+evenly spaced rings need a constant relative speed; at constant airspeed the
+agents bunch upwind by ~|w - v_T| / V) and the heading rate that realises
+the curvature with the airspeed's change and the target's acceleration:
+psi' (V_a cos c + dV_a/dpsi sin c) = kappa |v_rel|^2 + a_T . n, evaluated
+``lead`` s ahead (half the law period).  For the ideal unicycle every
+relative path then obeys the no-wind law about a target moving at constant
+velocity in a steady wind.  The target's velocity (and acceleration) are
+inputs: from the fused track, or none (static).  Inputs beyond bearings are
+own navigation data and the target track, never the others' positions.
+
 Pure numpy: no rclpy, no global state, no I/O.
 """
 
@@ -128,6 +166,12 @@ __all__ = [
     "gain_for_radius",
     "min_turn_radius",
     "max_turn_rate",
+    "effective_rho",
+    "first_order_hold",
+    "HeldBearings",
+    "TargetFrameCommands",
+    "target_frame_commands",
+    "team_commands",
 ]
 
 LAW_NAME: str = "bearing_circular"
@@ -415,6 +459,21 @@ class BearingCircularParams:
             heading-relative bearings, literally.  Identical without wind.
         wind_rho_gain: gain of the wind schedule of rho in the ground-track
             form, rho_eff = max(rho, wind_rho_gain * n_i * |w| / V) (>= 0; 0 = off).
+            With ``speed_hold`` only the part of the relative wind the airspeed
+            limits cannot absorb counts (0 for an unlimited unicycle).
+        normalize_agents: c >= 0; c > 0 (default 2) = the agents' bearings
+            enter eq. (3) as their mean, weighted 1/c against rho (rho_eff =
+            c * rho * n_i); 0 = the seed's sum (module docstring, "Large teams").
+        target_frame: 1 (default) = fly the law in the target's frame with the
+            target velocity (and acceleration) given to the law; 0 = ignore it.
+        speed_hold: 1 (default) = command the airspeed that makes the speed
+            relative to the target V (evenly spaced rings in wind and about a
+            moving target); 0 = constant airspeed V (the seed).
+        airspeed_min, airspeed_max: airspeed limits of ``speed_hold``, m/s.
+        lead: s (in [0, 1]); the heading-rate factor and the airspeed are
+            evaluated at the heading ``lead`` s ahead: half the law period
+            (0.05 s at 10 Hz) removes the once-per-orbit error of holding a
+            command whose wind factor varies around the orbit.
     """
 
     k: float = 0.1
@@ -424,6 +483,12 @@ class BearingCircularParams:
     airspeed: float = 15.0
     ground_frame: float = 1.0
     wind_rho_gain: float = WIND_RHO_GAIN
+    normalize_agents: float = 2.0
+    target_frame: float = 1.0
+    speed_hold: float = 1.0
+    airspeed_min: float = 0.0
+    airspeed_max: float = math.inf
+    lead: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -439,6 +504,21 @@ class BearingCircularParams:
             )
         if not (math.isfinite(self.wind_rho_gain) and self.wind_rho_gain >= 0.0):
             raise ValueError(f"wind_rho_gain must be finite and >= 0 (0 = off), got {self.wind_rho_gain!r}")
+        if not (math.isfinite(self.normalize_agents) and self.normalize_agents >= 0.0):
+            raise ValueError(
+                f"normalize_agents must be finite and >= 0 (0 = the seed's sum), got {self.normalize_agents!r}"
+            )
+        for name in ("target_frame", "speed_hold"):
+            if getattr(self, name) not in (0.0, 1.0):
+                raise ValueError(f"{name} must be 0 (off) or 1 (on), got {getattr(self, name)!r}")
+        if not (math.isfinite(self.lead) and 0.0 <= self.lead <= 1.0):
+            raise ValueError(f"lead must be in [0, 1] s, got {self.lead!r}")
+        lo, hi = self.airspeed_min, self.airspeed_max
+        if not (math.isfinite(lo) and 0.0 <= lo <= self.airspeed and hi >= self.airspeed):  # hi may be inf
+            raise ValueError(
+                f"airspeed limits must satisfy 0 <= airspeed_min <= airspeed <= airspeed_max (m/s), "
+                f"got {lo!r} <= {self.airspeed!r} <= {hi!r}"
+            )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> BearingCircularParams:
@@ -482,10 +562,12 @@ def team_turn_rates(
     heading: ArrayLike,
     ground_velocity: ArrayLike,
 ) -> NDArray[np.float64]:
-    """Heading-rate commands of a whole team, (..., N) rad/s, saturated at ``p.omega_max``.
+    """Heading-rate commands of a team at constant airspeed, (..., N) rad/s (the form before issue 13).
 
-    The team form of :meth:`BearingCircularLaw.compute` (experiments,
-    simulations): ``p.ground_frame`` selects :func:`ground_track_turn_rates`
+    Kept for the wind study and its tests: it ignores ``normalize_agents``,
+    ``target_frame`` and ``speed_hold`` (the default law is
+    :func:`team_commands`, which also returns the airspeed command).
+    ``p.ground_frame`` selects :func:`ground_track_turn_rates`
     (with V = ``p.airspeed``, the airspeed the law commands and the
     autopilot holds) or the literal :func:`turn_rates`, which ignores the
     heading and ground velocity.
@@ -530,36 +612,42 @@ class BearingCircularLaw:
         )
         others = inp.bearings[None, :]
         target = None if inp.target_bearing is None else np.array([inp.target_bearing])
+        airspeed_cmd = p.airspeed
         extra: dict[str, Any] = {"frame": "heading"}
         if p.ground_frame:
-            sol = ground_track_turn_rates(
+            vt = getattr(inp, "target_velocity", None)
+            at_ = getattr(inp, "target_acceleration", None)
+            sol = target_frame_commands(
+                p,
                 target,
                 others,
-                p.k,
-                p.rho,
                 np.array([inp.yaw]),
                 inp.velocity[None, :],
-                p.airspeed,
-                wind_rho_gain=p.wind_rho_gain,
+                # the measured airspeed matters once the airspeed varies (speed hold); the node passes the
+                # state's airspeed when it has one; at constant airspeed the commanded V is used
+                np.array([inp.speed]) if p.speed_hold else None,
+                None if vt is None else np.asarray(vt, dtype=float)[None, :],
+                None if at_ is None else np.asarray(at_, dtype=float)[None, :],
             )
             raw = float(sol.omega_unsaturated[0])
-            tr = sol.track
+            airspeed_cmd = float(sol.airspeed[0])
             extra = {
-                "frame": "course" if bool(tr.valid[0]) else "heading (no usable ground velocity)",
-                "crab": float(tr.crab[0]),
-                "wind_estimate": float(np.hypot(*tr.wind[0])),
+                "frame": "target" if bool(sol.valid[0]) else "heading (no usable ground velocity)",
+                "relative_wind": float(np.hypot(*sol.relative_wind[0])),
                 "rho_eff": float(sol.rho_eff[0]),
                 "omega_course": float(sol.omega_course[0]),
+                "target_velocity_used": bool(vt is not None and p.target_frame),
             }
         else:
-            raw = float(turn_rates(target, others, p.k, p.rho, math.inf)[0])
+            rho = effective_rho(p, np.isfinite(others).sum(axis=-1))
+            raw = float(turn_rates(target, others, p.k, rho, math.inf)[0])
         omega = min(raw, p.omega_max) if raw >= 0.0 else max(raw, -p.omega_max)
         return GuidanceOutput(
             mode="heading_rate",
             law=self.name,
             heading_rate=omega,
             altitude=p.altitude,
-            airspeed=p.airspeed,
+            airspeed=airspeed_cmd,
             diagnostics={
                 "n_seen": int(np.isfinite(inp.bearings).sum()),
                 "target_seen": inp.target_bearing is not None,
@@ -569,3 +657,253 @@ class BearingCircularLaw:
                 **extra,
             },
         )
+
+
+# ---------------------------------------------------------------- held bearings: first-order hold in the world frame
+#: LOS rates above this are not trusted for the hold (rad/s); the turn-rate limit of the seed's MAVs is ~0.4.
+LOS_RATE_MAX: float = 1.0
+
+
+def first_order_hold(
+    alpha_sample: ArrayLike,
+    heading_sample: ArrayLike,
+    los_rate: ArrayLike,
+    age: ArrayLike,
+    heading_now: ArrayLike,
+) -> NDArray[np.float64]:
+    """Held heading-relative bearings brought to now (module docstring, "Held bearings").
+
+    alpha_now = alpha_s + psi_s + lambda' * age - psi_now, in [0, 2*pi): the
+    line of sight of the sample (world frame, alpha_s + psi_s) extrapolated at
+    its rate ``los_rate`` (from the last two samples) and seen from the
+    current heading.  ``los_rate = 0`` is the heading-only propagation;
+    ``los_rate = psi'`` (own turn rate) is the plain hold.  NaN stays NaN.
+    Arrays broadcast: bearings (..., N[, K]) with headings (..., N[, 1]).
+    """
+    a = (
+        np.asarray(alpha_sample, dtype=float)
+        + np.asarray(heading_sample, dtype=float)
+        + np.asarray(los_rate, dtype=float) * np.asarray(age, dtype=float)
+        - np.asarray(heading_now, dtype=float)
+    )
+    a = np.mod(a, TWO_PI)
+    return np.where(a >= TWO_PI, 0.0, a)
+
+
+class HeldBearings:
+    """One vehicle's held bearings with the first-order hold (per source id; no rclpy).
+
+    ``sample(t, heading, bearings)`` stores a new sensor sample (a mapping id ->
+    heading-relative bearing, rad; the own heading at the sample time) and
+    updates each source's line-of-sight rate from its previous sample (not
+    older than ``max_gap`` s; clipped at ``LOS_RATE_MAX``).  ``at(t, heading)``
+    returns the bearings propagated to ``t`` (:func:`first_order_hold`), in the
+    order of the last sample; a source seen once has rate 0 (heading-only
+    propagation) until its second sample.  ``hold = False`` returns the plain
+    held bearings (the seed's literal reading).
+    """
+
+    def __init__(self, max_gap: float = 2.5, hold: bool = True) -> None:
+        if not (math.isfinite(max_gap) and max_gap > 0.0):
+            raise ValueError(f"max_gap must be finite and > 0 s, got {max_gap!r}")
+        self.max_gap = max_gap
+        self.hold = hold
+        self._t = math.nan
+        self._psi = math.nan
+        self._los: dict[str, float] = {}
+        self._rate: dict[str, float] = {}
+        self._alpha: dict[str, float] = {}
+
+    def sample(self, t: float, heading: float, bearings: Mapping[str, float]) -> None:
+        if not (math.isfinite(t) and math.isfinite(heading)):
+            raise ValueError(f"sample time and heading must be finite, got t={t!r}, heading={heading!r}")
+        dt = t - self._t if math.isfinite(self._t) else math.inf
+        if dt <= 0.0:
+            return  # a re-published sample: nothing new
+        los, rate = {}, {}
+        for sid, a in bearings.items():
+            if not math.isfinite(a):
+                continue
+            lam = float(a) + heading
+            prev = self._los.get(sid)
+            r = 0.0
+            if prev is not None and dt <= self.max_gap:
+                r = float(wrap_pi(lam - prev)) / dt
+                r = r if abs(r) <= LOS_RATE_MAX else 0.0
+            los[sid], rate[sid] = lam, r
+        self._t, self._psi = t, heading
+        self._los, self._rate = los, rate
+        self._alpha = {sid: float(a) for sid, a in bearings.items() if math.isfinite(a)}
+
+    def at(self, t: float, heading: float) -> dict[str, float]:
+        if not math.isfinite(self._t):
+            return {}
+        if not self.hold:
+            return dict(self._alpha)
+        age = max(t - self._t, 0.0)
+        return {
+            sid: float(first_order_hold(self._alpha[sid], self._psi, self._rate[sid], age, heading))
+            for sid in self._alpha
+        }
+
+    @property
+    def sample_time(self) -> float:
+        return self._t
+
+
+# ---------------------------------------------------------------- the law in the target's frame, speed held
+def effective_rho(p: BearingCircularParams, n_seen: ArrayLike) -> NDArray[np.float64]:
+    """rho as eq. (3) uses it: c * rho * n_i with ``normalize_agents = c > 0`` (agents' mean), else rho."""
+    n = np.asarray(n_seen, dtype=float)
+    c = p.normalize_agents
+    return c * p.rho * np.maximum(n, 1.0) if c > 0.0 else np.broadcast_to(np.float64(p.rho), n.shape).copy()
+
+
+@dataclass(frozen=True)
+class TargetFrameCommands:
+    """Result of :func:`target_frame_commands` (arrays of shape (..., N)).
+
+    Attributes:
+        omega: heading-rate command, rad/s, saturated at omega_max.
+        omega_unsaturated: the same before saturation.
+        airspeed: airspeed command, m/s (V without ``speed_hold``).
+        omega_course: eq. (3) on bearings from the course relative to the target, rad/s.
+        rho_eff: the target weight used.
+        relative_wind: (..., N, 2) estimate of w - v_T (air mass relative to the target), m/s.
+        valid: the relative velocity was usable (elsewhere the heading form was flown).
+    """
+
+    omega: NDArray[np.float64]
+    omega_unsaturated: NDArray[np.float64]
+    airspeed: NDArray[np.float64]
+    omega_course: NDArray[np.float64]
+    rho_eff: NDArray[np.float64]
+    relative_wind: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+
+
+def target_frame_commands(
+    p: BearingCircularParams,
+    alpha_target: ArrayLike | None,
+    alpha_others: ArrayLike,
+    heading: ArrayLike,
+    ground_velocity: ArrayLike,
+    airspeed: ArrayLike | None = None,
+    target_velocity: ArrayLike | None = None,
+    target_acceleration: ArrayLike | None = None,
+) -> TargetFrameCommands:
+    """The default law for a team: eq. (3) flown on the path relative to the target (module docstring).
+
+    Args:
+        p: parameters (``ground_frame`` must be 1; use :func:`team_commands`).
+        alpha_target, alpha_others: heading-relative bearings as :func:`turn_rates`.
+        heading: (..., N) psi, rad.  ground_velocity: (..., N, 2|3) GPS velocity, m/s.
+        airspeed: (..., N) measured airspeed, m/s (None: ``p.airspeed``).
+        target_velocity: (2|3,) or (..., N, 2|3) target ground velocity, m/s
+            (None or ``p.target_frame = 0``: a static target).
+        target_acceleration: the same for its acceleration, m/s^2 (None: 0).
+    """
+    psi = np.asarray(heading, dtype=float)
+    vg = np.asarray(ground_velocity, dtype=float)[..., :2]
+    V = p.airspeed
+    va_now = np.broadcast_to(np.asarray(V if airspeed is None else airspeed, dtype=float), psi.shape)
+    va_now = np.where(np.isfinite(va_now) & (va_now > 0.0), va_now, V)
+    vt = np.zeros(2) if target_velocity is None or not p.target_frame else np.asarray(target_velocity, float)[..., :2]
+    at_ = (
+        np.zeros(2)
+        if target_acceleration is None or not p.target_frame
+        else np.asarray(target_acceleration, float)[..., :2]
+    )
+    vt = np.where(np.isfinite(vt), vt, 0.0)
+    at_ = np.where(np.isfinite(at_), at_, 0.0)
+    e = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+    w_rel = vg - vt - va_now[..., None] * e  # air mass relative to the target
+    w_rel = np.where(np.isfinite(w_rel), w_rel, 0.0)
+    g0 = _relative_geometry(p, psi, w_rel)
+    crab = np.where(g0["valid"], g0["crab"], 0.0)
+    others = course_relative(alpha_others, crab[..., None])
+    target = None if alpha_target is None else course_relative(alpha_target, crab)
+    n_seen = np.isfinite(others).sum(axis=-1)
+    rho0 = effective_rho(p, n_seen)
+    if p.wind_rho_gain > 0.0 and p.rho > 0.0:
+        sched = p.wind_rho_gain * np.maximum(n_seen, 1.0) * g0["w_res"] / V
+        rho_eff = np.maximum(rho0, np.where(np.isfinite(sched), sched, 0.0))
+    else:
+        rho_eff = rho0
+    omega_c = turn_rates(target, others, p.k, rho_eff, math.inf, "drop")
+    raw = _heading_rate(omega_c, V, g0, at_)
+    g1 = g0
+    if p.lead > 0.0:  # the command is held until the next law step: realise it at the mid-step heading
+        g1 = _relative_geometry(p, psi + p.lead * np.clip(raw, -p.omega_max, p.omega_max), w_rel)
+        g1["valid"] = g1["valid"] & g0["valid"]
+        raw = _heading_rate(omega_c, V, g1, at_)
+    valid = g1["valid"]
+    va_out = np.where(valid, g1["va_cmd"], V)
+    return TargetFrameCommands(np.clip(raw, -p.omega_max, p.omega_max), raw, va_out, omega_c, rho_eff, w_rel, valid)
+
+
+def _relative_geometry(p: BearingCircularParams, psi: NDArray[np.float64], w_rel: NDArray[np.float64]) -> dict:
+    """Airspeed command, the relative course and the heading-rate denominator at heading ``psi``."""
+    V = p.airspeed
+    e = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
+    e_l = np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
+    we = np.sum(e * w_rel, axis=-1)
+    wl = np.sum(e_l * w_rel, axis=-1)
+    disc = V * V - wl * wl
+    if p.speed_hold:  # airspeed that makes |V_a e + w_rel| = V, within the limits
+        root = np.sqrt(np.maximum(disc, 0.0))
+        va_want = np.where(disc > 0.0, -we + root, V)
+        va_cmd = np.clip(va_want, p.airspeed_min, p.airspeed_max)
+        free = (disc > 0.0) & (va_want >= p.airspeed_min) & (va_want <= p.airspeed_max)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dva = np.where(free, -wl + wl * we / np.where(root > 0.0, root, 1.0), 0.0)
+        # the part of the relative wind the airspeed limits cannot absorb (drives the rho schedule)
+        w_res = np.maximum(np.hypot(we, wl) - min(V - p.airspeed_min, p.airspeed_max - V), 0.0)
+    else:
+        va_cmd = np.full(np.shape(psi), V)
+        dva = np.zeros(np.shape(psi))
+        w_res = np.hypot(we, wl)
+    v_rel = va_cmd[..., None] * e + w_rel  # the relative velocity the command will fly
+    spd = np.hypot(v_rel[..., 0], v_rel[..., 1])
+    chi = np.arctan2(v_rel[..., 1], v_rel[..., 0])
+    crab = wrap_pi(psi - chi)
+    den = va_cmd * np.cos(crab) + dva * np.sin(crab)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(spd) & np.isfinite(psi) & (spd >= MIN_GROUND_SPEED_RATIO * V) & (den > 0.1 * va_cmd)
+    return {"va_cmd": va_cmd, "w_res": w_res, "spd": spd, "chi": chi, "crab": crab, "den": den, "valid": valid}
+
+
+def _heading_rate(omega_c: NDArray[np.float64], V: float, g: dict, a_t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """psi' = (kappa |v_rel|^2 + a_T . n) / (V_a cos c + dV_a/dpsi sin c), kappa = omega_c / V."""
+    chi = g["chi"]
+    n_l = np.stack([-np.sin(chi), np.cos(chi)], axis=-1)
+    a_n = np.sum(np.broadcast_to(a_t, n_l.shape) * n_l, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = (omega_c / V * g["spd"] ** 2 + a_n) / np.where(g["valid"], g["den"], 1.0)
+    return np.where(g["valid"], rel, omega_c)
+
+
+def team_commands(
+    p: BearingCircularParams,
+    alpha_target: ArrayLike | None,
+    alpha_others: ArrayLike,
+    heading: ArrayLike,
+    ground_velocity: ArrayLike,
+    airspeed: ArrayLike | None = None,
+    target_velocity: ArrayLike | None = None,
+    target_acceleration: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(heading rate, airspeed) commands of a team, (..., N) each: the default law or the seed's.
+
+    ``p.ground_frame = 1``: :func:`target_frame_commands`; 0: the literal eq.
+    (3) on heading-relative bearings (with ``normalize_agents``) at airspeed V.
+    """
+    if p.ground_frame:
+        c = target_frame_commands(
+            p, alpha_target, alpha_others, heading, ground_velocity, airspeed, target_velocity, target_acceleration
+        )
+        return c.omega, c.airspeed
+    others = np.asarray(alpha_others, dtype=float)
+    rho = effective_rho(p, np.isfinite(others).sum(axis=-1))
+    omega = turn_rates(alpha_target, others, p.k, rho, p.omega_max)
+    return omega, np.full(omega.shape, p.airspeed)

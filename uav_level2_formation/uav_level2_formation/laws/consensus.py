@@ -75,7 +75,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 from typing import Any, Literal, NamedTuple
 
@@ -113,6 +113,10 @@ __all__ = [
 LAW_NAME: str = "consensus_4th_order"  # uav_team_msgs/FormationSpec.LAW_CONSENSUS
 DEFAULT_BETA: tuple[float, float, float, float] = (1.0, 5.0, 20.0, 3.0)  # seed 001 Plot 7 ("default values")
 DEFAULT_DT: float = 0.2  # s, seed 001 Sec. III-B-i ("Td = 0.2")
+# Limits of the validator (parameters of ConsensusParams; issue 13): a formation that needs more than
+# 5 tau = 20 minutes to form up, or amplifies an initial error more than 100-fold, is refused by default.
+DEFAULT_MAX_TIME_CONSTANT: float = 240.0  # s
+DEFAULT_MAX_TRANSIENT_GROWTH: float = 100.0
 BConvention = Literal["zoh", "report"]
 _B_CONVENTIONS: tuple[str, ...] = ("zoh", "report")
 _IMAG_TOL = 1e-9
@@ -201,6 +205,10 @@ class ConsensusParams:
     agent_ids: tuple[str, ...] = ()
     altitude: float = math.nan
     b_convention: BConvention = "zoh"
+    max_time_constant: float = DEFAULT_MAX_TIME_CONSTANT
+    max_transient_growth: float = DEFAULT_MAX_TRANSIENT_GROWTH
+    min_stability_margin: float = 0.0
+    limit_policy: str = "refuse"
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -239,6 +247,17 @@ class ConsensusParams:
         s(self, "altitude", float(self.altitude))
         if self.b_convention not in _B_CONVENTIONS:
             raise ValueError(f"b_convention must be one of {_B_CONVENTIONS}, got {self.b_convention!r}")
+        for name, lo in (("max_time_constant", 0.0), ("max_transient_growth", 1.0)):
+            val = float(getattr(self, name))
+            if math.isnan(val) or val <= lo:
+                raise ValueError(f"{name} must be > {lo:g} (inf = no limit), got {getattr(self, name)!r}")
+            s(self, name, val)
+        m = float(self.min_stability_margin)
+        if not (math.isfinite(m) and 0.0 <= m < 1.0):
+            raise ValueError(f"min_stability_margin must be in [0, 1), got {self.min_stability_margin!r}")
+        s(self, "min_stability_margin", m)
+        if self.limit_policy not in ("refuse", "warn"):
+            raise ValueError(f"limit_policy must be 'refuse' or 'warn', got {self.limit_policy!r}")
 
     # -- construction
     @classmethod
@@ -281,6 +300,10 @@ class ConsensusParams:
             "leader",
             "altitude",
             "b_convention",
+            "max_time_constant",
+            "max_transient_growth",
+            "min_stability_margin",
+            "limit_policy",
         }
         unknown = sorted(set(values) - known)
         if unknown:
@@ -304,7 +327,17 @@ class ConsensusParams:
             if missing:
                 raise ValueError(f"missing gain(s) {missing}")
             kw["beta"] = tuple(float(values[k]) for k in split)
-        for key in ("dt", "offsets", "leader_connected_option", "altitude", "b_convention"):
+        for key in (
+            "dt",
+            "offsets",
+            "leader_connected_option",
+            "altitude",
+            "b_convention",
+            "max_time_constant",
+            "max_transient_growth",
+            "min_stability_margin",
+            "limit_policy",
+        ):
             if key in values:
                 kw[key] = values[key]
         if "agent_ids" in values:
@@ -401,6 +434,19 @@ class ValidationResult:
         lambda_bound: ``max(beta1/(beta2 beta3), beta1^2/(beta1 beta2 beta3 - beta0 beta3^2))``
             (inf when no lambda can satisfy it).
         dt: sampling time checked, s.
+        stability_margin: ``1 - rho`` (rho = max spectral radius; <= 0: unstable).
+        time_constant: ``-dt / ln(rho)``, s: the slowest error mode decays like
+            ``e^{-t / tau}`` (inf for rho >= 1).
+        transient_growth: largest gain from the followers' initial position
+            errors (at rest) to their position errors k steps later,
+            ``max_k ||C M^k E||_2`` with ``M = I (x) A_bar - H (x) B_bar beta^T``
+            (one axis), over k up to ``10 tau``: how much the non-normal
+            coupling amplifies a position error before it decays (inf if unstable).
+        transient_bound: a guaranteed bound ``sup_k ||M^k||_2 <= sqrt(cond P)``
+            from the discrete Lyapunov equation ``M^T P M - P = -I`` (inf if
+            unstable; conservative, often much larger than the measured growth).
+        warnings: limit checks that failed under ``limit_policy='warn'``
+            (the spec is accepted; the message carries the numbers).
     """
 
     ok: bool
@@ -412,12 +458,27 @@ class ValidationResult:
     lambda_min: float
     lambda_bound: float
     dt: float
+    stability_margin: float = math.nan
+    time_constant: float = math.nan
+    transient_growth: float = math.nan
+    transient_bound: float = math.nan
+    warnings: tuple[ConditionCheck, ...] = ()
+
+    @property
+    def figures(self) -> str:
+        """``margin 1 - rho = ..., tau = ... s, transient growth ... (bound ...)``: the numbers of every verdict."""
+        return (
+            f"margin 1 - rho = {self.stability_margin:.4g}, time constant -dt/ln(rho) = {self.time_constant:.4g} s, "
+            f"transient growth of a position error {self.transient_growth:.4g} (Lyapunov bound {self.transient_bound:.4g})"
+        )
 
     def message(self) -> str:
-        """One line per failure ("ok" when there is none)."""
-        if self.ok:
-            return "ok"
-        return "; ".join(f.message for f in self.failures)
+        """The failures ("ok" when there is none), then the warnings, then :attr:`figures`."""
+        parts = ["ok" if self.ok else "; ".join(f.message for f in self.failures)]
+        if self.warnings:
+            parts.append("WARNING: " + "; ".join(w.message for w in self.warnings))
+        parts.append(self.figures)
+        return " | ".join(parts)
 
     def check(self, condition: str) -> ConditionCheck:
         """The check called ``condition`` (KeyError if it was not evaluated)."""
@@ -672,6 +733,45 @@ def validate_spec(params: ConsensusParams) -> ValidationResult:
         extra,
     )
 
+    margin = 1.0 - rho_max
+    tau = -params.dt / math.log(rho_max) if 0.0 < rho_max < 1.0 else (0.0 if rho_max == 0.0 else math.inf)
+    growth, bound = transient_growth(params, tau)
+    warns: list[ConditionCheck] = []
+    if rho_max < 1.0:
+        n_before = len(checks)
+        if params.min_stability_margin > 0.0:
+            add(
+                "stability_margin",
+                margin,
+                params.min_stability_margin,
+                True,
+                "margin 1 - rho >= min_stability_margin",
+                strict=False,
+            )
+        if math.isfinite(params.max_time_constant):
+            add(
+                "time_constant",
+                tau,
+                params.max_time_constant,
+                False,
+                f"time constant -dt/ln(rho) <= max_time_constant (s; 5 tau = {5.0 * tau:.4g} s to 1 %)",
+                strict=False,
+            )
+        if math.isfinite(params.max_transient_growth):
+            add(
+                "transient_growth",
+                growth,
+                params.max_transient_growth,
+                False,
+                "transient growth of a position error max_k ||C M^k E|| <= max_transient_growth",
+                strict=False,
+            )
+        if params.limit_policy == "warn":
+            warns = [c for c in checks[n_before:] if not c.passed]
+            checks[n_before:] = [
+                c if c.passed else replace(c, passed=True, message=c.message + " (warned)") for c in checks[n_before:]
+            ]
+
     failures = tuple(c for c in checks if not c.passed)
     return ValidationResult(
         ok=not failures,
@@ -683,7 +783,60 @@ def validate_spec(params: ConsensusParams) -> ValidationResult:
         lambda_min=lam_min,
         lambda_bound=float(lam_bound),
         dt=params.dt,
+        stability_margin=float(margin),
+        time_constant=float(tau),
+        transient_growth=float(growth),
+        transient_bound=float(bound),
+        warnings=tuple(warns),
     )
+
+
+def error_dynamics(params: ConsensusParams) -> NDArray[np.float64]:
+    """``M = I_N (x) A_bar - H (x) B_bar beta^T`` (4N, 4N): one axis of the followers' sampled error dynamics."""
+    a, b = params.chain_matrices()
+    h = params.interaction_matrix()
+    n = h.shape[0]
+    return np.kron(np.eye(n), a) - np.kron(h, np.outer(b, np.asarray(params.beta)))
+
+
+def transient_growth(params: ConsensusParams, tau: float | None = None, max_steps: int = 5000) -> tuple[float, float]:
+    """``(max_k ||C M^k E||_2, sqrt(cond P))`` of :func:`error_dynamics` (inf, inf if not Schur stable).
+
+    ``E`` puts unit position errors (derivatives zero) on the followers, ``C``
+    reads their positions.
+
+    The maximum is taken over ``k <= min(max_steps, max(10 tau / dt, 100))``
+    (every step up to 200, then every 10th), stopping once the norm is below
+    1e-3 of the peak; the Lyapunov bound (``M^T P M - P = -I``) holds for
+    every k for the whole state (so for positions too) and is at least the peak.
+    """
+    m = error_dynamics(params)
+    rho = float(np.max(np.abs(np.linalg.eigvals(m)))) if m.size else 0.0
+    if not rho < 1.0:
+        return math.inf, math.inf
+    if tau is None:
+        tau = -params.dt / math.log(rho) if rho > 0.0 else 0.0
+    horizon = int(min(max_steps, max(100.0, 10.0 * tau / params.dt)))
+    n = m.shape[0] // 4
+    sel = np.zeros((m.shape[0], n))
+    sel[4 * np.arange(n), np.arange(n)] = 1.0  # position errors only, at rest
+    peak, p = 1.0, sel.copy()
+    for k in range(1, horizon + 1):
+        p = m @ p
+        if k <= 200 or k % 10 == 0:
+            nk = float(np.linalg.norm(p[4 * np.arange(n)], 2))
+            peak = max(peak, nk)
+            if nk < 1e-3 * peak:
+                break
+    from scipy.linalg import solve_discrete_lyapunov  # scipy: a project dependency (requirements.txt)
+
+    try:
+        pl = solve_discrete_lyapunov(m.T, np.eye(m.shape[0]))
+        ev = np.linalg.eigvalsh(0.5 * (pl + pl.T))
+        bound = float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0.0 else math.inf
+    except (np.linalg.LinAlgError, ValueError):
+        bound = math.inf
+    return peak, max(bound, peak)
 
 
 # ---------------------------------------------------------------------------------------------- team law + simulation

@@ -554,6 +554,9 @@ class Reachability:
             reachable, else ``F / (|omega| sqrt(omega^2 + k^2))``); evader: NaN.
         steady_error: circle: predicted constant position error in the steady
             state (0 if reachable); evader: NaN.
+        limit_cycle: circle: the thrust would suffice (need < F) but the
+            closed loop has an outer limit cycle (full thrust on a wider
+            circle, lagging), so the slot is reported unreachable (conservative).
     """
 
     reachable: bool
@@ -567,6 +570,32 @@ class Reachability:
     margin: float
     steady_radius: float
     steady_error: float
+    limit_cycle: bool = False
+
+
+def _outer_cycle(F: float, w: float, k: float, radius: float, miss_factor: float) -> tuple[float, float, float] | None:
+    """The closed loop's full-thrust steady circle about a circular slot, if one exists.
+
+    Rotating frame, complex notation (p = vehicle, s = slot, both at rate
+    ``w``): at full thrust on a circle of radius ``rho = F / (w sqrt(w^2 + k^2))``
+    the bang-bang law is consistent iff ``s = p (1 + c gamma)`` for some
+    ``c > 0``, ``gamma = (-w^2 + i k w) / (1 + i w phi)``, ``|1 + c gamma| = r / rho``.
+    Returns ``(rho, error, lag deg)`` of the solution with the larger error, or None.
+    For ``rho < r`` (thrust too small) there is always one; for ``rho > r``
+    there are two or none (an outer limit cycle next to the riding state).
+    """
+    rho = F / (w * math.hypot(w, k))
+    gamma = complex(-w * w, k * w) / complex(1.0, w * miss_factor)
+    q = radius / rho
+    a2, b1, c0 = abs(gamma) ** 2, 2.0 * gamma.real, 1.0 - q * q
+    disc = b1 * b1 - 4.0 * a2 * c0
+    if disc < 0.0:
+        return None
+    c = (-b1 + math.sqrt(disc)) / (2.0 * a2)
+    if c <= 0.0:
+        return None
+    lag = math.degrees(cmath.phase(1.0 + c * gamma))  # slot angle minus vehicle angle (CCW)
+    return rho, c * abs(gamma) * rho, lag
 
 
 def _speed(F: float, k: float) -> float:
@@ -577,9 +606,16 @@ def reachability_circle(F: float, k: float, radius: float, omega: float, miss_fa
     """Can a vehicle (F, k) settle on a circular slot of radius r and rate omega?
 
     To ride the slot the vehicle must supply ``a_d + k v_d`` (centripetal
-    plus drag), of magnitude ``r |omega| sqrt(omega^2 + k^2)``: reachable iff
-    that is below F (strictly: some thrust must be left to correct errors).
-    This implies terminal speed F/k > slot speed r|omega|.
+    plus drag), of magnitude ``r |omega| sqrt(omega^2 + k^2)``: necessary is
+    that this is below F (strictly: some thrust must be left to correct errors).
+    This implies terminal speed F/k > slot speed r|omega|.  It is not
+    sufficient for the closed loop: close to the limit the bang-bang law also
+    has an *outer limit cycle* (full thrust on a wider concentric circle,
+    lagging the slot with a constant error; e.g. F = 3, k = 0.5, r = 8,
+    omega = 0.5: need 2.83 < 3 but the loop from rest keeps a 5.5 m lag).
+    The verdict is "reachable" only if need < F **and** no such cycle exists
+    (``limit_cycle`` flags the second case); checked against closed-loop
+    simulations from rest in tests/unit/uav_level2_formation/test_differential_game_reach.py.
 
     Otherwise (seed 000, Fig. 6: "the vehicles simply move in a smaller
     circle, which ensures that the error remains constant") the vehicle
@@ -607,6 +643,26 @@ def reachability_circle(F: float, k: float, radius: float, omega: float, miss_fa
     slot_speed = radius * w
     need = radius * w * math.hypot(w, k)
     vt = _speed(F, k)
+    cycle = _outer_cycle(F, w, k, radius, miss_factor) if w > 0.0 else None
+    if need < F and cycle is not None:
+        rho, err, lag = cycle
+        return Reachability(
+            False,
+            f"not reachable by this closed loop: riding the circle needs {need:.3f} < F = {F:.3f} m/s^2, but the "
+            f"bang-bang law (miss factor {miss_factor:.3f} s) also has an outer limit cycle: full thrust on a circle "
+            f"of radius {rho:.3f} m lagging {lag:.1f} deg, constant error {err:.3f} m, which attracts a vehicle "
+            f"from rest; lower the slot rate or raise F",
+            "circle",
+            float(F),
+            float(k),
+            vt,
+            slot_speed,
+            need,
+            F - need,
+            rho,
+            err,
+            True,
+        )
     if need < F:
         return Reachability(
             True,
@@ -622,14 +678,9 @@ def reachability_circle(F: float, k: float, radius: float, omega: float, miss_fa
             float(radius),
             0.0,
         )
-    rho = F / (w * math.hypot(w, k))
-    gamma = complex(-w * w, k * w) / complex(1.0, w * miss_factor)
-    q = radius / rho
-    # |1 + c gamma|^2 = q^2  ->  |gamma|^2 c^2 + 2 Re(gamma) c + 1 - q^2 = 0, positive root
-    a2, b1, c0 = abs(gamma) ** 2, 2.0 * gamma.real, 1.0 - q * q
-    c = (-b1 + math.sqrt(b1 * b1 - 4.0 * a2 * c0)) / (2.0 * a2)
-    err = c * abs(gamma) * rho
-    lag = math.degrees(cmath.phase(1.0 + c * gamma))  # slot angle minus vehicle angle (CCW)
+    # |1 + c gamma|^2 = q^2: for rho <= r one positive root c (w > 0 here: need >= F > 0)
+    assert cycle is not None
+    rho, err, lag = cycle
     speed_note = (
         f"terminal speed {vt:.3f} m/s < slot speed {slot_speed:.3f} m/s"
         if vt < slot_speed

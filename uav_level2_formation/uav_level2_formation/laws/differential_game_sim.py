@@ -51,6 +51,8 @@ __all__ = [
     "same_trajectory_scenario",
     "ten_vehicle_scenario",
     "team_size_scenario",
+    "ring_radius",
+    "ring_scenario",
     "ExperimentOutcome",
     "SETTLE_TOL",
     "default_params",
@@ -152,6 +154,10 @@ DEFAULTS: dict[str, float] = {
     "avoidance_margin": 0.1,  # m, term acts inside 2.1 m so the sampled loop keeps >= 2 m
     "safety_radius": 2.0,  # m (seed)
     "collision_radius": 1.0,  # m (seed)
+    # ring formations (all slots evenly spaced on one circle, formation_setup's 'differential_game' ring):
+    "ring_omega": 0.25,  # rad/s; 0.5 leaves a 15-vehicle ring (r = 8.4 m) on the outer limit cycle
+    "ring_spacing": 3.5,  # m of arc between adjacent slots: radius = max(ring_min_radius, n * spacing / 2 pi)
+    "ring_min_radius": 4.0,  # m
 }
 
 
@@ -391,6 +397,37 @@ def team_size_scenario(n: int, avoidance: bool = True, seed: int = 0, duration: 
         np.zeros((n, 3)),
         one_trajectory(np.zeros(3), 6.0, DEFAULTS["omega"], n),
         params,
+        f,
+        DEFAULTS["drag"],
+        DEFAULTS["dt"],
+        duration,
+    )
+
+
+def ring_radius(n: int) -> float:
+    """Default ring radius for n vehicles, m (:data:`DEFAULTS` ring_spacing of arc between slots)."""
+    return max(DEFAULTS["ring_min_radius"], n * DEFAULTS["ring_spacing"] / (2.0 * math.pi))
+
+
+def ring_scenario(n: int, seed: int = 0, duration: float = 60.0, omega: float | None = None) -> Scenario:
+    """n vehicles on one ring (slot i at phase 2 pi i / n, radius :func:`ring_radius`, rate ``ring_omega``).
+
+    The default rate keeps every ring up to 20 vehicles reachable by the
+    closed loop (:func:`.differential_game.reachability_circle`, no outer
+    limit cycle).  Vehicles start at rest at :func:`random_starts` (``seed``).
+    """
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    f = DEFAULTS["thrust_sufficient"]
+    w = DEFAULTS["ring_omega"] if omega is None else float(omega)
+    phases = 2.0 * math.pi * np.arange(n) / n
+    slots = CircularSlots(np.zeros((n, 3)), ring_radius(n), w, phases)
+    return Scenario(
+        f"ring_{n}",
+        random_starts(n, seed),
+        np.zeros((n, 3)),
+        slots,
+        default_params(f),
         f,
         DEFAULTS["drag"],
         DEFAULTS["dt"],

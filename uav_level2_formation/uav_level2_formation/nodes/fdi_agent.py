@@ -15,12 +15,18 @@ Calls       vehicle_control/command to reconfigure (leave_formation = hold,
 Detectors: engine out, stuck control surface, GPS loss, GPS bias, comm loss,
 autopilot heartbeat loss; each has its `action_<fault>` parameter.
 
-Residuals and thresholds: uav_level2_formation/fdi/detectors.py.
+Residuals and thresholds: uav_level2_formation/fdi/detectors.py. Trust: a fault is
+only confirmed while the inputs are fresh and this node's check loop is on time (in
+ROS and in wall time); otherwise /diagnostics (<ns>/fdi_agent/timing) says the
+detector is degraded and why. A retracted engine-out alarm (the energy balance
+normal again for `engine_retract_time`) is reported as a clearing with
+replan_requested = true: level 3 re-admits the vehicle.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -110,6 +116,39 @@ PARAMS = (
     Param("gps_bias_confirm", _D.gps_bias_confirm, "Time the GPS-error step must persist", "s", 0.01, 60.0),
     Param("comm_timeout", _D.comm_timeout, "Time without hearing any neighbour that is a comm loss", "s", 0.1, 600.0),
     Param(
+        "input_max_age", _D.input_max_age, "A fault is confirmed only with a state at most this old", "s", 0.01, 60.0
+    ),
+    Param(
+        "status_max_age",
+        _D.status_max_age,
+        "A fault is confirmed only with an autopilot status at most this old",
+        "s",
+        0.01,
+        60.0,
+    ),
+    Param(
+        "max_input_gap", _D.max_input_gap, "A gap between states longer than this restarts the filters", "s", 0.01, 60.0
+    ),
+    Param(
+        "loop_late_factor",
+        _D.loop_late_factor,
+        "A check later than this many periods after the previous one: evidence not trusted",
+        "",
+        1.1,
+        100.0,
+    ),
+    Param("loop_wall_late", _D.loop_wall_late, "Wall time between checks that is a stalled process", "s", 0.05, 60.0),
+    Param("settle", _D.settle, "Evidence ignored for this long after stale inputs or a late loop", "s", 0.01, 60.0),
+    Param("min_state_rate", _D.min_state_rate, "States per second a confirmation window needs", "Hz", 0.0, 1000.0),
+    Param(
+        "engine_retract_time",
+        _D.engine_retract_time,
+        "A normal energy balance for this long retracts an engine-out alarm (the vehicle is re-admitted)",
+        "s",
+        0.1,
+        600.0,
+    ),
+    Param(
         "action_engine_out",
         "leave_formation",
         "Reconfiguration on engine out: none, degraded, leave_formation, return, land",
@@ -160,6 +199,15 @@ class FdiAgent(Node):
             gps_bias_baseline_tau=p["gps_bias_baseline_tau"],
             gps_bias_confirm=p["gps_bias_confirm"],
             comm_timeout=p["comm_timeout"],
+            input_max_age=p["input_max_age"],
+            status_max_age=p["status_max_age"],
+            max_input_gap=p["max_input_gap"],
+            loop_period=1.0 / p["rate"],
+            loop_late_factor=p["loop_late_factor"],
+            loop_wall_late=p["loop_wall_late"],
+            settle=p["settle"],
+            min_state_rate=p["min_state_rate"],
+            engine_retract_time=p["engine_retract_time"],
         )
         self.detector = FaultDetector(cfg)
         self.actions = {}
@@ -211,8 +259,15 @@ class FdiAgent(Node):
         self._rejected(self.detector.on_neighbors(stamp_to_s(m.header.stamp), [n.age for n in m.neighbors]))
 
     def _check(self) -> None:
-        for d in self.detector.check(self.get_clock().now().nanoseconds * 1e-9):
+        now = self.get_clock().now().nanoseconds * 1e-9
+        for d in self.detector.check(now, time.monotonic()):
             self._report(d)
+        if self.detector.degraded(now):
+            self.get_logger().warn(
+                f"evidence not trusted (no fault is confirmed meanwhile): {self.detector.degraded_reason} "
+                f"({self.detector.degraded_events} times so far)",
+                throttle_duration_sec=10.0,
+            )
 
     def _report(self, d: Detection) -> None:
         action = self.actions.get(d.fault, "none") if d.active else "none"
@@ -220,7 +275,7 @@ class FdiAgent(Node):
             vehicle_id=self.vehicle_id, fault=d.fault, active=d.active, residual=float(d.residual),
             threshold=float(d.threshold), onset_time=float(d.onset), action=ACTIONS[action],
             severity=FaultReport.SEVERITY_CRITICAL if d.active else FaultReport.SEVERITY_INFO,
-            replan_requested=d.active and action in ("leave_formation", "return", "land"),
+            replan_requested=(d.active and action in ("leave_formation", "return", "land")) or d.retracted,
             description=d.description,
         )  # fmt: skip
         m.header.stamp = self.get_clock().now().to_msg()
@@ -283,6 +338,19 @@ class FdiAgent(Node):
         rej.message = self.detector.last_rejection or "every input accepted"
         rej.values = [KeyValue(key=f"rejected_{k}", value=str(n)) for k, n in self.detector.rejected.items()]
         statuses.append(rej)
+        tim = DiagnosticStatus(name=f"{base}/timing", hardware_id=self.vehicle_id)
+        degraded = self.detector.degraded(now)
+        tim.level = DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK
+        tim.message = (
+            f"degraded (no fault confirmed): {self.detector.degraded_reason}"
+            if degraded
+            else "inputs fresh, loop on time"
+        )
+        tim.values = [
+            KeyValue(key="degraded_events", value=str(self.detector.degraded_events)),
+            KeyValue(key="last_reason", value=self.detector.degraded_reason),
+        ]
+        statuses.append(tim)
         arr = DiagnosticArray(status=statuses)
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)

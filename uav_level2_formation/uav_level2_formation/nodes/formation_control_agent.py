@@ -24,7 +24,8 @@ from uav_level2_formation import names
 from uav_level2_formation.convert import guidance_msg, neighbors_of, spec_view
 from uav_level2_formation.formation_setup import Prepared, prepare
 from uav_level2_formation.laws.base import LawInput
-from uav_team_common.params import Param, declare
+from uav_level2_formation.laws.bearing_circular import HeldBearings
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import Bearing, BearingArray, FormationSpec, GuidanceCommand, NeighborTable, VehicleState
 
@@ -33,18 +34,21 @@ PARAMS = (
     Param("bearing_timeout", 3.0, "Bearings older than this are stale: no command is sent", "s", 0.1, 60.0),
     Param("neighbor_timeout", 1.0, "A neighbour table older than this is stale", "s", 0.05, 60.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "bearing_timeout", "neighbor_timeout")
 
 
 class FormationControlAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("formation_control_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.period = 1.0 / p["rate"]
         self.bearing_timeout = p["bearing_timeout"]
         self.neighbor_timeout = p["neighbor_timeout"]
         self.active: Prepared | None = None
         self.bearings: BearingArray | None = None
+        self._held = HeldBearings()  # bearings held between sensor samples: first-order hold (issue 13)
         self.state: VehicleState | None = None
         self.neighbors: NeighborTable | None = None
         self._accel = _AccelEstimator()
@@ -56,6 +60,21 @@ class FormationControlAgent(Node):
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbors, names.SENSOR_QOS)
         self.timer = self.create_timer(self.period, self._tick)
+
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": self._set_rate,
+                "bearing_timeout": lambda v: setattr(self, "bearing_timeout", v),
+                "neighbor_timeout": lambda v: setattr(self, "neighbor_timeout", v),
+            },
+        )
+
+    def _set_rate(self, rate: float) -> None:
+        self.period = 1.0 / rate
+        if not (self.active and self.active.period):  # a consensus spec runs at its own dt
+            set_timer_rate(self.timer, rate)
 
     def _on_spec(self, spec: FormationSpec) -> None:
         if spec.law == "":
@@ -83,6 +102,9 @@ class FormationControlAgent(Node):
     def _on_bearings(self, msg: BearingArray) -> None:
         if all(math.isfinite(b.bearing) for b in msg.bearings):
             self.bearings = msg
+            if self.state is not None:  # the own heading at (about) the sample time
+                sample = {f"{x.source_type}:{x.source_id}": x.bearing for x in msg.bearings}
+                self._held.sample(stamp_to_s(msg.header.stamp), self.state.yaw, sample)
         else:
             self.get_logger().warn("rejected a bearing array with non-finite bearings", throttle_duration_sec=5.0)
 
@@ -103,6 +125,7 @@ class FormationControlAgent(Node):
         spec = f.spec
         target = None
         others = []
+        values: list[float] = []  # the bearings of `others` at `now`
         if spec.law == FormationSpec.LAW_BEARING_CIRCULAR:
             b = self.bearings
             if b is None or now - stamp_to_s(b.header.stamp) > self.bearing_timeout:
@@ -114,6 +137,7 @@ class FormationControlAgent(Node):
                 for x in b.bearings
                 if x.source_type == Bearing.SOURCE_VEHICLE and (not listed or x.source_id in members)
             ]
+            values = [x.bearing for x in others]
             if spec.has_center:
                 hits = [
                     x.bearing
@@ -123,6 +147,11 @@ class FormationControlAgent(Node):
                 if not hits:
                     return f"target '{spec.target_id}' not in view"
                 target = hits[0]
+            if self._held.sample_time == stamp_to_s(b.header.stamp):  # bring the held sample to now
+                cur = self._held.at(now, s.yaw)
+                values = [cur.get(f"{x.source_type}:{x.source_id}", x.bearing) for x in others]
+                if target is not None:
+                    target = cur.get(f"{Bearing.SOURCE_TARGET}:{spec.target_id}", target)
         table = self.neighbors
         fresh = table is not None and now - stamp_to_s(table.header.stamp) <= self.neighbor_timeout
         nb = neighbors_of(table if fresh else None)
@@ -139,7 +168,7 @@ class FormationControlAgent(Node):
             neighbor_positions=nb.positions,
             neighbor_velocities=nb.velocities,
             target_bearing=target,
-            bearings=np.array([x.bearing for x in others], dtype=float),
+            bearings=np.array(values, dtype=float),
             bearing_ids=tuple(x.source_id for x in others),
             t=now,
         )

@@ -14,12 +14,13 @@ A new assignment replaces the old one (a task completed earlier is not flown aga
 from __future__ import annotations
 
 import math
+import time
 
 from rclpy.node import Node
 
 from uav_level2_formation import names
 from uav_level2_formation.task_executor import FOLLOW, Order, TaskExecutor, TaskSpec
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import FormationSpec, Task, TaskAssignment, TaskStatus, VehicleState
 from uav_team_msgs.srv import VehicleCommand
@@ -28,9 +29,21 @@ PARAMS = (
     Param("status_rate", 1.0, "Rate of mission/status reports", "Hz", 0.01, 50.0),
     Param("order_retry", 1.0, "Retry period for an order level 1 has not acknowledged", "s", 0.05, 60.0),
     Param("arrive_radius", 30.0, "A route waypoint counts as reached within this horizontal distance", "m", 0.5, 1e4),
+    Param(
+        "pass_radius",
+        120.0,
+        "A route waypoint also counts as reached once passed (across the line square to the leg) within this distance",
+        "m",
+        0.0,
+        1e4,
+    ),
     Param("orbit_radius", 60.0, "Orbit radius of an orbit_point task that gives none", "m", 1.0, 1e4),
     Param("step_rate", 2.0, "Rate of the task state machine", "Hz", 0.1, 50.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+#: s of wall time a vehicle_control/command call may stay unanswered before the order is sent again
+ACK_TIMEOUT = 5.0
+LIVE = ("status_rate", "order_retry", "step_rate")
 
 
 def task_spec(t: Task) -> TaskSpec:
@@ -41,19 +54,23 @@ def task_spec(t: Task) -> TaskSpec:
 
 
 class LocalMissionPlanningAgent(Node):
-    def __init__(self, namespace: str | None = None) -> None:
-        super().__init__("local_mission_planning_agent", namespace=namespace)
+    def __init__(self, namespace: str | None = None, **node_options) -> None:
+        super().__init__("local_mission_planning_agent", namespace=namespace, **node_options)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.assignment: TaskAssignment | None = None
         self.task: Task | None = None
         self.state = TaskStatus.STATE_PENDING
         self.order = ""  # order to get acknowledged by vehicle control
         self.order_acked = True
         self.order_pending = False
+        self._pending_since = 0.0  # time.monotonic() of the call in flight
+        self._seq = 0  # number of the current order: an answer acknowledges only its own order
         self.started_at: float | None = None
 
-        self.executor_ = TaskExecutor(arrive_radius=p["arrive_radius"], orbit_radius=p["orbit_radius"])
+        self.executor_ = TaskExecutor(
+            arrive_radius=p["arrive_radius"], pass_radius=p["pass_radius"], orbit_radius=p["orbit_radius"]
+        )
         self.request: Order | None = None  # the order being given (with its fields)
         self.position: tuple[float, float] | None = None
         self.spec_for = ""  # task id whose formation spec is published
@@ -63,9 +80,18 @@ class LocalMissionPlanningAgent(Node):
         self.create_subscription(TaskAssignment, names.MISSION_TASK, self._on_assignment, names.LATCHED_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.cli = self.create_client(VehicleCommand, names.VEHICLE_COMMAND_SRV)
-        self.create_timer(1.0 / p["status_rate"], self._report)
-        self.create_timer(p["order_retry"], self._send_order)
-        self.create_timer(1.0 / p["step_rate"], self._step)
+        self._report_timer = self.create_timer(1.0 / p["status_rate"], self._report)
+        self._retry_timer = self.create_timer(p["order_retry"], self._send_order)
+        self._step_timer = self.create_timer(1.0 / p["step_rate"], self._step)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "status_rate": lambda v: set_timer_rate(self._report_timer, v),
+                "order_retry": lambda v: set_timer_rate(self._retry_timer, 1.0 / v),
+                "step_rate": lambda v: set_timer_rate(self._step_timer, v),
+            },
+        )
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -122,16 +148,21 @@ class LocalMissionPlanningAgent(Node):
             order = Order(order)
         self.request = order
         self.order, self.order_acked = order.order, False
+        self._seq += 1
         self._send_order()
 
     def _send_order(self) -> None:
-        if self.order_acked or self.order_pending or not self.order:
+        """Send the current order unless it is acknowledged; one call in flight at a time. A call
+        unanswered for ACK_TIMEOUT s of wall time (a response lost, vehicle control restarted) is given up."""
+        if self.order_acked or not self.order:
+            return
+        if self.order_pending and time.monotonic() - self._pending_since < ACK_TIMEOUT:
             return
         if not self.cli.service_is_ready():
             self.get_logger().info("waiting for vehicle_control/command", throttle_duration_sec=10.0)
             return
         order = self.order
-        self.order_pending = True
+        self.order_pending, self._pending_since = True, time.monotonic()
         req = VehicleCommand.Request(order=order)
         o = self.request
         if o is not None and o.order == order and order != FOLLOW:
@@ -141,19 +172,26 @@ class LocalMissionPlanningAgent(Node):
             req.altitude = float(o.altitude)
             req.speed, req.radius, req.clockwise = float(o.speed), float(o.radius), bool(o.clockwise)
         fut = self.cli.call_async(req)
-        fut.add_done_callback(lambda f, o=order: self._on_ack(o, f))
+        fut.add_done_callback(lambda f, o=order, n=self._seq: self._on_ack(o, n, f))
 
-    def _on_ack(self, order: str, fut) -> None:
+    def _on_ack(self, order: str, seq: int, fut) -> None:
+        """The answer to order number seq. It acknowledges the current order only if that is the one
+        answered: an order given while an earlier one was in flight (the next waypoint, reached
+        before vehicle control answered the goto before it) is sent now, not taken as acknowledged."""
         self.order_pending = False
         res = fut.result()
         if res is None:
             return
-        if order == self.order:
+        current = seq == self._seq
+        if current:
             self.order_acked = res.accepted
+        gone = "" if current else " (already replaced by a newer order, which is sent now)"
         if res.accepted:  # one call site per severity: rclpy refuses a site whose severity changes
-            self.get_logger().info(f"vehicle control accepted '{order}': {res.message}")
+            self.get_logger().info(f"vehicle control accepted '{order}': {res.message}{gone}")
         else:
-            self.get_logger().error(f"vehicle control refused '{order}': {res.message}")
+            self.get_logger().error(f"vehicle control refused '{order}': {res.message}{gone}")
+        if not current:
+            self._send_order()
 
     def _publish_status(self, task_id: str, state: int, progress: float, message: str = "") -> None:
         m = TaskStatus(vehicle_id=self.vehicle_id, plan_id=self.assignment.plan_id, task_id=task_id, state=state)

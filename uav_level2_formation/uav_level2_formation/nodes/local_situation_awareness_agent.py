@@ -31,7 +31,7 @@ from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_positi
 from uav_level2_formation import names
 from uav_level2_formation.situation.cpa import assess
 from uav_level2_formation.situation.tracker import MultiTargetTracker, Scan, TrackerConfig, TrackView
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import Detection, DetectionArray, LocalSituation, NeighborTable, ObstacleTrack, VehicleState
 
@@ -58,6 +58,17 @@ PARAMS = (
     Param("cpa_horizontal", False, "Closest approach in the horizontal plane only (else 3-D)"),
     Param("state_timeout", 1.0, "Own state older than this: no situation is published", "s", 0.01, 60.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = (
+    "rate",
+    "state_timeout",
+    "vehicle_radius",
+    "neighbor_position_sigma",
+    "neighbor_velocity_sigma",
+    "cpa_horizon",
+    "cpa_horizontal",
+    "radius_margin",
+)
 
 
 def _cov4(p6: np.ndarray) -> list[float]:
@@ -70,7 +81,7 @@ class LocalSituationAwarenessAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("local_situation_awareness_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.config = TrackerConfig(
             accel_psd=p["accel_psd"],
             gate_probability=p["gate_probability"],
@@ -91,7 +102,21 @@ class LocalSituationAwarenessAgent(Node):
         self.create_subscription(DetectionArray, names.DETECTIONS, self._on_detections, names.SENSOR_QOS)
         if p["use_neighbors"]:
             self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbors, names.SENSOR_QOS)
-        self.create_timer(1.0 / p["rate"], self._publish)
+        self._rate_timer = self.create_timer(1.0 / p["rate"], self._publish)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._rate_timer, v),
+                "state_timeout": lambda v: self.p.__setitem__("state_timeout", v),
+                "vehicle_radius": lambda v: self.p.__setitem__("vehicle_radius", v),
+                "neighbor_position_sigma": lambda v: self.p.__setitem__("neighbor_position_sigma", v),
+                "neighbor_velocity_sigma": lambda v: self.p.__setitem__("neighbor_velocity_sigma", v),
+                "cpa_horizon": lambda v: self.p.__setitem__("cpa_horizon", v),
+                "cpa_horizontal": lambda v: self.p.__setitem__("cpa_horizontal", v),
+                "radius_margin": lambda v: self.p.__setitem__("radius_margin", v),
+            },
+        )
 
     # -- inputs -------------------------------------------------------------------------
     def _on_state(self, msg: VehicleState) -> None:
@@ -130,7 +155,7 @@ class LocalSituationAwarenessAgent(Node):
             origin=None if own is None else own[0],  # no own position: no misses counted
             max_range=float(msg.sensor_range),
         )
-        self.tracker.update(scan)
+        self._refused(self.tracker.update(scan))
 
     def _on_neighbors(self, msg: NeighborTable) -> None:
         t = stamp_to_s(msg.header.stamp)
@@ -163,7 +188,15 @@ class LocalSituationAwarenessAgent(Node):
             velocity_covariances=np.repeat(sv**2 * eye, len(fresh), axis=0),
             identified=True,
         )
-        self.tracker.update(scan)
+        self._refused(self.tracker.update(scan))
+
+    def _refused(self, why: list[str]) -> None:
+        """Measurements the tracker refused (non-physical position, velocity or covariance): said, counted."""
+        if why:
+            self.get_logger().warning(
+                f"{len(why)} measurement(s) refused: {why[0]} ({self.tracker.rejected_measurements} so far)",
+                throttle_duration_sec=5.0,
+            )
 
     # -- output -------------------------------------------------------------------------
     def _names(self, tracks: list[TrackView]) -> list[str]:

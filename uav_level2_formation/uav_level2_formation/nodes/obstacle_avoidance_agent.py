@@ -37,7 +37,7 @@ from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_positi
 from uav_level2_formation import names
 from uav_level2_formation.avoidance.predictive import PredictiveConfig, TurnRateEstimator, filter_turn_rate
 from uav_level2_formation.avoidance.separation import filter_heading_rate
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, LocalSituation, NeighborTable, VehicleState
 
@@ -68,13 +68,15 @@ PARAMS = (
     Param("detection_timeout", 1.0, "Detections older than this are ignored", "s", 0.01, 60.0),
     Param("neighbor_timeout", 1.0, "Neighbour-table entries older than this are ignored", "s", 0.01, 60.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("safety_radius", "lookahead", "detection_timeout", "neighbor_timeout", "obstacle_clearance")
 
 
 class ObstacleAvoidanceAgent(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("obstacle_avoidance_agent", namespace=namespace)
         self.vehicle_id = vehicle_id_of(self)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.safety_radius = p["safety_radius"]
         self.lookahead = p["lookahead"]
         self.tan_bank = math.tan(math.radians(p["max_bank_deg"]))
@@ -94,6 +96,18 @@ class ObstacleAvoidanceAgent(Node):
             right_bias=p["right_bias"],
         ).validate()
         self.obstacle_clearance = p["obstacle_clearance"]
+
+        on_set(
+            self,
+            PARAMS,
+            {
+                "safety_radius": lambda v: setattr(self, "safety_radius", v),
+                "lookahead": lambda v: setattr(self, "lookahead", v),
+                "detection_timeout": lambda v: setattr(self, "detection_timeout", v),
+                "neighbor_timeout": lambda v: setattr(self, "neighbor_timeout", v),
+                "obstacle_clearance": lambda v: setattr(self, "obstacle_clearance", v),
+            },
+        )
         self.rates = TurnRateEstimator()
         self.situation: LocalSituation | None = None
         self.reported: dict[str, float] = {}

@@ -55,11 +55,13 @@ vehicle become one track).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
+
+from uav_team_common import validate as V
 
 CLASS_UNKNOWN = 0
 _BIG = 1e12  # cost of a forbidden pair
@@ -114,6 +116,51 @@ class Scan:
         return int(self.positions.shape[0])
 
 
+def check_scan(scan: Scan) -> tuple[Scan, list[str]]:
+    """The scan without its non-physical measurements, and why each was left out.
+
+    A measurement needs a position within the world (validate.position), a velocity (if the
+    source measures one) within MAX_SPEED_MS, and covariances that are finite, symmetric,
+    positive semi-definite and bounded (validate.covariance; all zeros = unknown, floored).
+    """
+    m = len(scan)
+    keep = np.ones(m, dtype=bool)
+    why: list[str] = []
+    pos = np.asarray(scan.positions, dtype=float).reshape(m, 3)
+    cov = np.asarray(scan.position_covariances, dtype=float).reshape(m, 9)
+    vel = None if scan.velocities is None else np.asarray(scan.velocities, dtype=float).reshape(m, 3)
+    vcov = None if scan.velocity_covariances is None else np.asarray(scan.velocity_covariances).reshape(m, 9)
+    for j in range(m):
+        name = scan.labels[j] if j < len(scan.labels) and scan.labels[j] else f"#{j}"
+        try:
+            V.position(f"measurement {V.excerpt(name, 40)} position", pos[j])
+            V.covariance(f"measurement {V.excerpt(name, 40)} position_covariance", cov[j], 3)
+            if vel is not None:
+                V.velocity(f"measurement {V.excerpt(name, 40)} velocity", vel[j])
+                V.covariance(f"measurement {V.excerpt(name, 40)} velocity_covariance", vcov[j], 3, 1e4)
+            if scan.radii is not None:
+                V.number(f"measurement {V.excerpt(name, 40)} radius", scan.radii[j], 0.0, V.MAX_RANGE_M, "m")
+        except V.Rejected as err:
+            keep[j] = False
+            why.append(str(err))
+    if keep.all():
+        return scan, why
+    idx = np.flatnonzero(keep)
+    return (
+        replace(
+            scan,
+            positions=pos[idx],
+            position_covariances=cov[idx].reshape(-1, 3, 3),
+            classes=scan.classes[idx] if len(scan.classes) == m else scan.classes,
+            labels=tuple(scan.labels[j] for j in idx) if len(scan.labels) == m else scan.labels,
+            radii=None if scan.radii is None else np.asarray(scan.radii)[idx],
+            velocities=None if vel is None else vel[idx],
+            velocity_covariances=None if vcov is None else vcov[idx].reshape(-1, 3, 3),
+        ),
+        why,
+    )
+
+
 @dataclass(frozen=True)
 class TrackView:
     """One track as published, predicted to the query time."""
@@ -163,6 +210,7 @@ class MultiTargetTracker:
         self.t_update: list[float] = []
         self._next_number = 1
         self.dropped_scans = 0
+        self.rejected_measurements = 0  # measurements that failed `check_scan` (non-physical), never used
         self._gates: dict[int, float] = {}
 
     def __len__(self) -> int:
@@ -189,12 +237,27 @@ class MultiTargetTracker:
             self.P = f @ self.P @ f.T + process_noise(dt, self.config.accel_psd)
         self.t = t
 
-    def update(self, scan: Scan) -> None:
-        """Take in one scan: predict, gate, assign, update, manage tracks."""
+    def update(self, scan: Scan) -> list[str]:
+        """Take in one scan: predict, gate, assign, update, manage tracks.
+
+        Returns why measurements were refused (see `check_scan`): a non-physical measurement (a
+        covariance of 1e300 raised LinAlgError here and killed every vehicle's level 2) is left
+        out and counted; the scan's other measurements are used.
+        """
         c = self.config
+        if not math.isfinite(scan.t):
+            self.dropped_scans += 1
+            return [f"scan time {scan.t} is not finite"]
         if math.isfinite(self.t) and scan.t < self.t - c.max_lag:
             self.dropped_scans += 1
-            return
+            return []
+        scan, refused = check_scan(scan)
+        self.rejected_measurements += len(refused)
+        self._update(scan)
+        return refused
+
+    def _update(self, scan: Scan) -> None:
+        c = self.config
         self._predict(scan.t)
         lag = min(0.0, scan.t - self.t)  # < 0 for a late scan: retrodicted measurement model
         m = len(scan)

@@ -43,10 +43,22 @@ T(m')``, and a state with ``k·L − T(m) ≥ T(max turn)`` is merged into one
 "free" state, which keeps the graph finite.  :func:`polyline_flyable` checks
 the same rule on any polyline (tests, smoothing).
 
-A* uses ``h = w_d·|p − goal|`` (admissible and consistent: every edge costs
-at least ``w_d`` times its length, the other terms are >= 0), so it returns
-the optimum of the state graph; :func:`dijkstra` searches the same graph
-without the heuristic, as the test reference.
+Heuristic (what makes it fast at size).  A* uses the exact cost-to-go of
+the *relaxed* problem: the cell graph (8-neighbour moves, no corner cutting,
+edge cost ``w_d·L + w_h·L·(H_a + H_b)/2``, no heading, no turn penalty, no
+turn limit), computed for every cell at once by one Dijkstra from the goal in
+compiled code (:func:`cell_graph`, :func:`cost_to_go`;
+``scipy.sparse.csgraph``; the cell graph is symmetric, so the distance from
+the goal is the cost to it).  Every edge of the state graph is an edge of the
+cell graph costing at least as much (the turn term is >= 0), so this ``h``
+is admissible and consistent and A* still returns the optimum of the state
+graph; it is exact wherever the optimum does not turn, so A* expands little
+more than the optimal corridor (ties on ``f`` are broken towards the larger
+``g``).  An unreachable goal is known before the search (``h = inf`` at the
+start).  ``heuristic='euclid'`` keeps the former ``h = w_d·|p − goal|``
+(pure-Python heap, about 20 µs a state: 15 s on 500 × 500 with hazards);
+:func:`dijkstra` searches the same state graph without a heuristic, the
+test reference.  ``scripts/bench_planning.py`` prints the times.
 
 Pure numpy: no rclpy, no global state, no I/O.
 """
@@ -60,6 +72,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 __all__ = [
     "Grid",
@@ -67,7 +81,9 @@ __all__ = [
     "PathResult",
     "PlannerConfig",
     "astar",
+    "cell_graph",
     "circle_polygon",
+    "cost_to_go",
     "dijkstra",
     "extract_waypoints",
     "hazard_field",
@@ -326,8 +342,15 @@ def hazard_field(grid: Grid, zones: Sequence[HazardZone]) -> NDArray[np.float64]
     for z in zones:
         if not (z.radius > 0.0 and z.peak >= 0.0 and math.isfinite(z.radius) and math.isfinite(z.peak)):
             raise ValueError(f"hazard zone needs radius > 0 and peak >= 0 (finite); got {z}")
-        d = np.hypot(X - z.center[0], Y - z.center[1])
-        h += z.peak * np.clip(1.0 - d / z.radius, 0.0, None)
+        # only the cells whose centre can be inside the cone (its bounding box, one cell of slack)
+        i0 = max(0, math.floor((z.center[0] - z.radius - grid.origin[0]) / grid.cell) - 1)
+        i1 = min(grid.shape[0], math.ceil((z.center[0] + z.radius - grid.origin[0]) / grid.cell) + 1)
+        j0 = max(0, math.floor((z.center[1] - z.radius - grid.origin[1]) / grid.cell) - 1)
+        j1 = min(grid.shape[1], math.ceil((z.center[1] + z.radius - grid.origin[1]) / grid.cell) + 1)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        d = np.hypot(X[i0:i1, j0:j1] - z.center[0], Y[i0:i1, j0:j1] - z.center[1])
+        h[i0:i1, j0:j1] += z.peak * np.clip(1.0 - d / z.radius, 0.0, None)
     return h
 
 
@@ -376,8 +399,10 @@ def _search(
     blocked: ArrayLike | None,
     config: PlannerConfig,
     start_heading: float | None,
-    use_heuristic: bool,
+    heuristic: str,
 ) -> PathResult:
+    if heuristic not in ("cells", "euclid", "none"):
+        raise ValueError(f"heuristic must be 'cells', 'euclid' or 'none'; got {heuristic!r}")
     haz, blk = _check_maps(grid, hazard, blocked)
     s_cell, g_cell = grid.cell_of(start), grid.cell_of(goal)
     if blk[s_cell]:
@@ -397,10 +422,41 @@ def _search(
     turn_cost = [w_m * m * math.pi / 4.0 for m in range(5)]
     gx, gy = g_cell
 
-    def heuristic(i: int, j: int) -> float:
-        if not use_heuristic:
+    unreachable = PathResult(
+        False,
+        (),
+        (),
+        (),
+        math.inf,
+        math.inf,
+        math.inf,
+        math.inf,
+        0,
+        "goal unreachable: no-fly zones, grid border or turn-radius limits separate it from the start",
+    )
+    if heuristic == "cells":
+        graph = cell_graph(grid, hazard=haz, blocked=blk, config=config)
+        ctg = _from_cell(graph, grid, g_cell)
+        if not math.isfinite(float(ctg[s_cell])):
+            return unreachable  # not even the relaxed cell graph joins them
+        if config.min_turn_radius == 0.0:
+            fast = _corridor_search(grid, graph, ctg, s_cell, g_cell, haz, blk, config, h0)
+            if fast is not None:
+                return fast
+        h_list = ctg.tolist()
+
+        def h_fn(i: int, j: int) -> float:
+            return h_list[i][j]
+
+    elif heuristic == "euclid":
+
+        def h_fn(i: int, j: int) -> float:
+            return w_d * c * math.hypot(i - gx, j - gy)
+
+    else:
+
+        def h_fn(i: int, j: int) -> float:
             return 0.0
-        return w_d * c * math.hypot(i - gx, j - gy)
 
     # state = (i, j, heading, m, k); (m, k) = (0, 0) is "free"
     start_state = (s_cell[0], s_cell[1], h0, 0, 0)
@@ -415,11 +471,12 @@ def _search(
     parent: dict[tuple[int, int, int, int, int], tuple[int, int, int, int, int] | None] = {start_state: None}
     closed: set[tuple[int, int, int, int, int]] = set()
     counter = 0
-    heap: list[tuple[float, int, tuple[int, int, int, int, int]]] = [(heuristic(*s_cell), counter, start_state)]
+    # (f, -g, counter, state): ties on f go to the deeper state, then first in first out
+    heap: list[tuple[float, float, int, tuple[int, int, int, int, int]]] = [(h_fn(*s_cell), 0.0, counter, start_state)]
     expanded = 0
     goal_state = None
     while heap:
-        _, _, state = heapq.heappop(heap)
+        _, _, _, state = heapq.heappop(heap)
         if state in closed:
             continue
         closed.add(state)
@@ -463,20 +520,11 @@ def _search(
                 g_best[new_state] = ng
                 parent[new_state] = state
                 counter += 1
-                heapq.heappush(heap, (ng + heuristic(ni, nj), counter, new_state))
+                hn = h_fn(ni, nj)
+                if hn < math.inf:
+                    heapq.heappush(heap, (ng + hn, -ng, counter, new_state))
     if goal_state is None:
-        return PathResult(
-            False,
-            (),
-            (),
-            (),
-            math.inf,
-            math.inf,
-            math.inf,
-            math.inf,
-            expanded,
-            "goal unreachable: no-fly zones, grid border or turn-radius limits separate it from the start",
-        )
+        return PathResult(False, (), (), (), math.inf, math.inf, math.inf, math.inf, expanded, unreachable.reason)
     chain = []
     st: tuple[int, int, int, int, int] | None = goal_state
     while st is not None:
@@ -496,6 +544,187 @@ def _search(
         exposure,
         turn,
         expanded,
+    )
+
+
+def cell_graph(
+    grid: Grid,
+    *,
+    hazard: ArrayLike | None = None,
+    blocked: ArrayLike | None = None,
+    config: PlannerConfig | None = None,
+) -> csr_matrix:
+    """The relaxed cell graph as a CSR matrix (nx·ny nodes, node ``i·ny + j``), built vectorised.
+
+    Edge a -> b for every 8-neighbour move between free cells that does not
+    cut the corner of a blocked cell, weight ``w_d·L + w_h·L·(H_a + H_b)/2``:
+    the state graph's edge cost without the turn term.  Each node has 8 slots;
+    a move that is not allowed is stored as a self-loop (harmless to a
+    shortest-path search), so the matrix is built without sorting.
+    """
+    cfg = config or PlannerConfig()
+    haz, blk = _check_maps(grid, hazard, blocked)
+    nx, ny = grid.shape
+    n = nx * ny
+    node = np.arange(n, dtype=np.int32).reshape(nx, ny)
+    free = ~blk
+    pad_f = np.zeros((nx + 2, ny + 2), dtype=bool)
+    pad_f[1:-1, 1:-1] = free
+    pad_h = np.zeros((nx + 2, ny + 2))
+    pad_h[1:-1, 1:-1] = haz
+    indices = np.empty((nx, ny, 8), dtype=np.int32)
+    data = np.empty((nx, ny, 8))
+    for h, (di, dj) in enumerate(_STEPS):
+        length = grid.cell * math.hypot(di, dj)
+        ok = free & pad_f[1 + di : nx + 1 + di, 1 + dj : ny + 1 + dj]
+        if di and dj:
+            ok &= pad_f[1 + di : nx + 1 + di, 1 : ny + 1] & pad_f[1 : nx + 1, 1 + dj : ny + 1 + dj]
+        hb = pad_h[1 + di : nx + 1 + di, 1 + dj : ny + 1 + dj]
+        indices[:, :, h] = np.where(ok, node + (di * ny + dj), node)
+        data[:, :, h] = np.where(ok, cfg.w_d * length + cfg.w_h * length * 0.5 * (haz + hb), 1.0)
+    indptr = np.arange(0, 8 * n + 1, 8, dtype=np.int32)
+    return csr_matrix((data.reshape(-1), indices.reshape(-1), indptr), shape=(n, n))
+
+
+def cost_to_go(
+    grid: Grid,
+    goal_cell: Cell,
+    *,
+    hazard: ArrayLike | None = None,
+    blocked: ArrayLike | None = None,
+    config: PlannerConfig | None = None,
+) -> NDArray[np.float64]:
+    """(nx, ny) least cost from every cell to ``goal_cell`` on :func:`cell_graph` (inf where unreachable).
+
+    A lower bound of the state graph's cost to the goal (the A* heuristic).
+    """
+    i, j = int(goal_cell[0]), int(goal_cell[1])
+    if not grid.contains((i, j)):
+        raise ValueError(f"goal cell {goal_cell} is outside the grid {grid.shape}")
+    return _from_cell(cell_graph(grid, hazard=hazard, blocked=blocked, config=config), grid, (i, j))
+
+
+def _from_cell(graph: csr_matrix, grid: Grid, cell: Cell, predecessors: bool = False):
+    """Least costs from ``cell`` on the (symmetric) cell graph, (nx, ny); with the predecessor array if asked."""
+    src = int(cell[0]) * grid.shape[1] + int(cell[1])
+    if predecessors:
+        d, pred = _csgraph_dijkstra(graph, directed=True, indices=src, return_predecessors=True)
+        return np.asarray(d, dtype=float).reshape(grid.shape), pred
+    d = _csgraph_dijkstra(graph, directed=True, indices=src, min_only=True)
+    return np.asarray(d, dtype=float).reshape(grid.shape)
+
+
+def _corridor_search(
+    grid: Grid,
+    graph: csr_matrix,
+    ctg: NDArray[np.float64],
+    s_cell: Cell,
+    g_cell: Cell,
+    haz: NDArray[np.float64],
+    blk: NDArray[np.bool_],
+    config: PlannerConfig,
+    h0: int,
+) -> PathResult | None:
+    """Exact search of the heading lattice for ``min_turn_radius = 0`` in compiled code (None = not applicable).
+
+    1. ``d_s`` = relaxed costs from the start (with its shortest-path tree),
+       ``ctg`` = relaxed costs to the goal.  The relaxed optimum P is a lower
+       bound ``C_r = d_s[goal]``.
+    2. If P is a path of the state graph (turn limit, start heading) its true
+       cost ``C_P`` (with the turn term) is an upper bound; if ``C_P = C_r``
+       P is optimal and returned (always the case for ``w_m = 0`` unless a
+       turn limit bites).  If P is not feasible: None (the heap A* runs).
+    3. Otherwise every state path of cost <= C_P only visits cells with
+       ``d_s + ctg <= C_P`` (its prefix costs >= d_s, its suffix >= ctg); the
+       (cell, heading) graph restricted to that corridor is built vectorised
+       and searched by one compiled Dijkstra from the start state.  Exact.
+    """
+    nx, ny = grid.shape
+    d_s, pred = _from_cell(graph, grid, s_cell, predecessors=True)
+    c_r = float(d_s[g_cell])
+    src, dst = s_cell[0] * ny + s_cell[1], g_cell[0] * ny + g_cell[1]
+    chain = [dst]
+    while chain[-1] != src:
+        chain.append(int(pred[chain[-1]]))
+    cells = [(c // ny, c % ny) for c in reversed(chain)]
+    max_m = config.max_turn_steps
+    prev = h0
+    for a, b in zip(cells, cells[1:], strict=False):
+        h = _STEPS.index((b[0] - a[0], b[1] - a[1]))
+        if prev != _NO_HEADING and abs(((h - prev + 4) % 8) - 4) > max_m:
+            return None
+        prev = h
+    start_heading = None if h0 == _NO_HEADING else h0 * math.pi / 4.0
+    cost_p = _decompose(grid, cells, haz, config, start_heading)[0]
+    tol = 1e-9 * max(1.0, abs(cost_p))
+    if cost_p <= c_r + tol:
+        return _result(grid, cells, haz, config, start_heading, cost_p, len(cells))
+    # corridor of cells that can lie on a path of cost <= cost_p
+    corr = (d_s + ctg <= cost_p + tol) & ~blk
+    ci, cj = np.nonzero(corr)
+    m = ci.size
+    local = np.full((nx, ny), -1, dtype=np.int64)
+    local[ci, cj] = np.arange(m)
+    start_node = 8 * m  # the start state (heading h0 or none); states (cell c, heading h) = 8 c + h
+    rows, cols, vals = [], [], []
+    w_d, w_h, w_m = config.w_d, config.w_h, config.w_m
+    for nh, (di, dj) in enumerate(_STEPS):
+        length = grid.cell * math.hypot(di, dj)
+        ti, tj = ci + di, cj + dj
+        ok = (ti >= 0) & (ti < nx) & (tj >= 0) & (tj < ny)
+        ti_c, tj_c = np.clip(ti, 0, nx - 1), np.clip(tj, 0, ny - 1)
+        ok &= corr[ti_c, tj_c]
+        if di and dj:
+            ok &= ~blk[np.clip(ci + di, 0, nx - 1), cj] & ~blk[ci, np.clip(cj + dj, 0, ny - 1)]
+        a_idx, b_idx = np.nonzero(ok)[0], local[ti_c, tj_c][ok]
+        base = w_d * length + w_h * length * 0.5 * (haz[ci[ok], cj[ok]] + haz[ti_c[ok], tj_c[ok]])
+        for h in range(8):
+            dm = abs(((nh - h + 4) % 8) - 4)
+            if dm > max_m:
+                continue
+            rows.append(8 * a_idx + h)
+            cols.append(8 * b_idx + nh)
+            vals.append(base + w_m * dm * math.pi / 4.0)
+        # moves out of the start state
+        k = np.nonzero(ok & (ci == s_cell[0]) & (cj == s_cell[1]))[0]
+        if k.size:
+            dm = 0 if h0 == _NO_HEADING else abs(((nh - h0 + 4) % 8) - 4)
+            if dm <= max_m:
+                rows.append(np.array([start_node]))
+                cols.append(8 * local[ti_c[k], tj_c[k]] + nh)
+                vals.append(base[np.searchsorted(a_idx, k)] + w_m * dm * math.pi / 4.0)
+    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    # a zero-cost edge would vanish in a sparse matrix; costs are >= w_d * cell > 0
+    g2 = csr_matrix((v, (r, c)), shape=(8 * m + 1, 8 * m + 1))
+    dist, pr = _csgraph_dijkstra(g2, directed=True, indices=start_node, return_predecessors=True, limit=cost_p + tol)
+    gl = int(local[g_cell])
+    goal_states = 8 * gl + np.arange(8)
+    best = int(goal_states[int(np.argmin(dist[goal_states]))])
+    if not math.isfinite(float(dist[best])):
+        return None
+    chain = [best]
+    while chain[-1] != start_node:
+        chain.append(int(pr[chain[-1]]))
+    cells2 = [s_cell] + [(int(ci[q // 8]), int(cj[q // 8])) for q in reversed(chain[:-1])]
+    return _result(grid, cells2, haz, config, start_heading, float(dist[best]), int(np.isfinite(dist).sum()))
+
+
+def _result(
+    grid: Grid,
+    cells: Sequence[Cell],
+    haz: NDArray[np.float64],
+    config: PlannerConfig,
+    start_heading: float | None,
+    cost: float,
+    expanded: int,
+) -> PathResult:
+    cells = tuple((int(a), int(b)) for a, b in cells)
+    headings = tuple(
+        _STEPS.index((b[0] - a[0], b[1] - a[1])) * math.pi / 4.0 for a, b in zip(cells, cells[1:], strict=False)
+    )
+    _, dist, exposure, turn = _decompose(grid, cells, haz, config, start_heading)
+    return PathResult(
+        True, cells, tuple(grid.center(cc) for cc in cells), headings, cost, dist, exposure, turn, expanded
     )
 
 
@@ -532,6 +761,7 @@ def astar(
     blocked: ArrayLike | None = None,
     config: PlannerConfig | None = None,
     start_heading: float | None = None,
+    heuristic: str = "cells",
 ) -> PathResult:
     """Least-cost path from ``start`` to ``goal`` (points, m, ENU) by A* on the heading lattice.
 
@@ -543,6 +773,9 @@ def astar(
         config: weights and turn limits (default :class:`PlannerConfig`).
         start_heading: current heading, rad CCW from east (rounded to the
             nearest 45°); None lets the first move go any way.
+        heuristic: ``'cells'`` (default: exact cost-to-go of the relaxed cell
+            graph, module docstring), ``'euclid'`` (``w_d·|p − goal|``, the
+            former one) or ``'none'`` (Dijkstra).  All return the same cost.
 
     Returns:
         A :class:`PathResult`; ``found`` is False (with ``reason``) if no path exists.
@@ -551,7 +784,7 @@ def astar(
         ValueError: start or goal outside the grid or in a no-fly cell, maps of
             the wrong shape, negative or non-finite hazard.
     """
-    return _search(grid, start, goal, hazard, blocked, config or PlannerConfig(), start_heading, True)
+    return _search(grid, start, goal, hazard, blocked, config or PlannerConfig(), start_heading, heuristic)
 
 
 def dijkstra(
@@ -565,7 +798,7 @@ def dijkstra(
     start_heading: float | None = None,
 ) -> PathResult:
     """Reference: the same state graph and cost as :func:`astar`, searched without the heuristic."""
-    return _search(grid, start, goal, hazard, blocked, config or PlannerConfig(), start_heading, False)
+    return _search(grid, start, goal, hazard, blocked, config or PlannerConfig(), start_heading, "none")
 
 
 def path_cost(

@@ -76,6 +76,13 @@ __all__ = [
 Point = tuple[float, float]
 DistanceFn = Callable[[Point, Point], float]
 
+# Route evaluations remembered by _Problem.time_length (cleared when full).
+_MEMO_SIZE: int = 200_000
+# Problems larger than this (vehicles x tasks) get proportionally fewer ruin-and-recreate rounds.
+_POLISH_FULL_SIZE: int = 400
+# Above this many tasks the local search uses granular neighbourhoods of the _GRANULAR_K nearest tasks.
+_GRANULAR_ABOVE: int = 30
+_GRANULAR_K: int = 10
 # Slack on endurance / range comparisons (relative to the limit), so that a route that exactly meets a limit is kept.
 _REL_TOL: float = 1e-9
 # A local-search move must lower the total cost by at least this much (s) to be accepted.
@@ -284,6 +291,21 @@ class _Problem:
         self.task_index = {t.id: i for i, t in enumerate(self.tasks)}
         self.vehicle_index = {v.id: i for i, v in enumerate(self.vehicles)}
         self.capable = [[t.required <= v.capabilities for t in self.tasks] for v in self.vehicles]
+        self._memo: dict[tuple[int, tuple[int, ...]], tuple[float, float]] = {}  # route -> (time, length)
+        # granular neighbourhoods for large problems: moves only towards routes holding one of a task's nearest
+        self.near: list[frozenset[int]] | None = None
+        if nt > _GRANULAR_ABOVE:
+            self.near = [
+                frozenset(sorted(range(nt), key=lambda b, a=a: (self.d[a][b], b))[1 : _GRANULAR_K + 1])
+                for a in range(nt)
+            ]
+
+    def near_route(self, t: int, seq: Sequence[int]) -> bool:
+        """Is route ``seq`` a candidate for task ``t`` (always, below the granular size; else empty or near)?"""
+        if self.near is None or not seq:
+            return True
+        nb = self.near[t]
+        return any(u in nb for u in seq)
 
     # -- route evaluation --------------------------------------------------------------------------------------------
 
@@ -308,9 +330,17 @@ class _Problem:
         return st, sl
 
     def time_length(self, v: int, seq: Sequence[int]) -> tuple[float, float]:
+        key = (v, tuple(seq))
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit
         st, sl = self.service(seq)
         length = self.travel(v, seq) + sl
-        return length / self.vehicles[v].speed + st, length
+        out = (length / self.vehicles[v].speed + st, length)
+        if len(self._memo) >= _MEMO_SIZE:
+            self._memo.clear()
+        self._memo[key] = out
+        return out
 
     def fits(self, v: int, time: float, length: float) -> bool:
         veh = self.vehicles[v]
@@ -471,6 +501,8 @@ def _ssi(
     """
     unassigned = sorted(pending)
     rounds = 0
+    if not (rng is not None and noise > 0.0):
+        return _ssi_cached(prob, routes, unassigned)
     while unassigned:
         rounds += 1
         best: tuple[float, int, int, int] | None = None  # (bid, vehicle, task, pos)
@@ -487,6 +519,34 @@ def _ssi(
         _, v, t, pos = best
         routes[v].insert(pos, t)
         unassigned.remove(t)
+    return rounds
+
+
+def _ssi_cached(prob: _Problem, routes: list[list[int]], unassigned: list[int]) -> int:
+    """:func:`_ssi` without noise, with a bid table: a round changes only the winner's route, so only its bids
+    are recomputed (the same bids, the same winner in the same order: the result is identical)."""
+    nv = len(prob.vehicles)
+    bids: dict[int, list[tuple[float, int] | None]] = {
+        t: [prob.best_insertion(v, routes[v], t) for v in range(nv)] for t in unassigned
+    }
+    rounds = 0
+    while unassigned:
+        rounds += 1
+        best: tuple[float, int, int, int] | None = None  # (bid, vehicle, task, pos)
+        for t in unassigned:
+            row = bids[t]
+            for v in range(nv):
+                ins = row[v]
+                if ins is not None and (best is None or ins[0] < best[0] - 1e-12):
+                    best = (ins[0], v, t, ins[1])
+        if best is None:
+            break
+        _, v, t, pos = best
+        routes[v].insert(pos, t)
+        unassigned.remove(t)
+        del bids[t]
+        for u in unassigned:
+            bids[u][v] = prob.best_insertion(v, routes[v], u)
     return rounds
 
 
@@ -544,6 +604,8 @@ def _local_search(prob: _Problem, routes: list[list[int]], max_passes: int = 200
                 best: tuple[float, int, int] | None = None
                 for b in range(nv):
                     base = rest if b == a else routes[b]
+                    if b != a and not prob.near_route(t, base):
+                        continue
                     ins = prob.best_insertion(b, base, t)
                     if ins is None:
                         continue
@@ -576,6 +638,8 @@ def _local_search(prob: _Problem, routes: list[list[int]], max_passes: int = 200
                     for b in range(nv):
                         if b == a or not all(prob.capable[b][t] for t in seg):
                             continue
+                        if not prob.near_route(seg[0], routes[b]):
+                            continue
                         rb = routes[b]
                         for piece in (seg, seg[::-1]):
                             for p in range(len(rb) + 1):
@@ -601,6 +665,8 @@ def _local_search(prob: _Problem, routes: list[list[int]], max_passes: int = 200
                         continue
                     for ib, tb in enumerate(routes[b]):
                         if not prob.capable[a][tb]:
+                            continue
+                        if prob.near is not None and tb not in prob.near[ta]:
                             continue
                         ra = routes[a][:ia] + routes[a][ia + 1 :]
                         rb = routes[b][:ib] + routes[b][ib + 1 :]
@@ -775,12 +841,14 @@ def _regret_insert(prob: _Problem, routes: list[list[int]], pending: Sequence[in
     left = sorted(pending)
     nv = len(prob.vehicles)
     costs = [prob.cost(v, r) for v, r in enumerate(routes)]
+    # table of each pending task's route with it added, per vehicle; a step changes one route, so one column
+    table = {t: [_tight_insert(prob, v, routes[v], t) for v in range(nv)] for t in left}
     while left:
         pick: tuple[float, float, int, int, list[int]] | None = None  # (-regret, best bid, task, vehicle, new route)
         for t in left:
             bids = []
             for v in range(nv):
-                new = _tight_insert(prob, v, routes[v], t)
+                new = table[t][v]
                 if new is not None:
                     bids.append((prob.cost(v, new) - costs[v], v, new))
             if not bids:
@@ -796,6 +864,9 @@ def _regret_insert(prob: _Problem, routes: list[list[int]], pending: Sequence[in
         routes[v] = new
         costs[v] = prob.cost(v, new)
         left.remove(t)
+        del table[t]
+        for u in left:
+            table[u][v] = _tight_insert(prob, v, routes[v], u)
 
 
 def _ruin_recreate(
@@ -920,9 +991,14 @@ def sequential_auction(
     fixed = [list(r) for r in routes]
     rounds = _ssi(prob, routes, [t for t in range(len(prob.tasks)) if t not in taken])
     if improve:
+        size = len(prob.vehicles) * len(prob.tasks)
+        iterations = polish_iterations
+        if size > _POLISH_FULL_SIZE:
+            iterations = max(min(3, polish_iterations), (polish_iterations * _POLISH_FULL_SIZE) // (3 * size))
         _local_search(prob, routes)
-        routes = _ruin_recreate(prob, routes, fixed, polish_iterations, seed)
-        _consolidate(prob, routes)
+        routes = _ruin_recreate(prob, routes, fixed, iterations, seed)
+        if size <= _POLISH_FULL_SIZE:
+            _consolidate(prob, routes)
     return prob.allocation(routes, "ssi+ls" if improve else "ssi", rounds=rounds)
 
 

@@ -212,7 +212,7 @@ def _vehicle(item: str | Reader) -> VehicleInfo:
     caps = frozenset(item.str_list("capabilities", list(d["capabilities"])))
     speed = item.float("speed", d["speed"], min=0.1, unit="m/s")
     endurance = item.float("endurance", 1e9, min=1.0, unit="s")
-    home = item.vector("home", 2, unit="m ENU") if item.has("home") else None
+    home = item.position("home", dim=2) if item.has("home") else None
     bank = item.float("max_bank_deg", d["max_bank_deg"], min=0.0, max=80.0, unit="deg")
     item.done()
     turn = speed**2 / (G * math.tan(math.radians(bank))) if bank > 0 else 0.0
@@ -227,8 +227,8 @@ def _zone(z: Reader) -> ZoneSpec:
         center, radius = (0.0, 0.0), 0.0
     else:
         poly = ()
-        center = z.vector("center", 2, unit="m ENU")
-        radius = z.float("radius", min=0.1, unit="m")
+        center = z.position("center", dim=2)
+        radius = z.float("radius", min=0.1, max=1e5, unit="m")
     floor = z.float("floor", 0.0, unit="m")
     ceiling = z.float("ceiling", 1e4, unit="m")
     if ceiling <= floor:
@@ -288,18 +288,30 @@ def load_mission(file: str | Path) -> Mission:
     root = load_yaml(file)
     mid = root.str("mission_id")
     desc = root.str("description", "") if root.has("description") else ""
-    infos = [_vehicle(item) for item in root.entries("vehicles")]
+    infos = [_vehicle(item) for item in root.entries("vehicles", max_len=MAX_VEHICLES)]
     vehicles = [v.id for v in infos]
+    for i, vid in enumerate(vehicles):
+        ok = (
+            len(vid) <= 64
+            and vid[0].isascii()
+            and vid[0].isalpha()
+            and all(c.isascii() and (c.isalnum() or c == "_") for c in vid)
+        )
+        if not ok:
+            raise root.error(
+                f"vehicles[{i}]",
+                f"expected a vehicle id like 'uav1' (letters, digits, _; at most 64), got {vid[:64]!r}",
+            )
     if not vehicles:
         raise root.error("vehicles", "expected at least one vehicle id")
     if len(set(vehicles)) != len(vehicles):
         raise root.error("vehicles", f"duplicate vehicle ids in {vehicles}")
     targets = []
-    for t in root.sections("targets", []):
-        vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU")
-        targets.append(Target(t.str("id"), t.vector("position", 3, unit="m ENU"), vel))
+    for t in root.sections("targets", [], max_len=1000):
+        vel = t.vector("velocity", 3, (0.0, 0.0, 0.0), unit="m/s ENU", max_abs=200.0)
+        targets.append(Target(t.str("id"), t.position("position"), vel))
         t.done()
-    zones = [_zone(z) for z in root.sections("zones", [])]
+    zones = [_zone(z) for z in root.sections("zones", [], max_len=1000)]
     planning = PlanningConfig()
     if root.has("planning"):
         pr = root.section("planning")
@@ -311,7 +323,7 @@ def load_mission(file: str | Path) -> Mission:
         )
         pr.done()
     target_ids = {t.id for t in targets}
-    tasks = [_task(t, target_ids, set(vehicles)) for t in root.sections("tasks", min_len=1)]
+    tasks = [_task(t, target_ids, set(vehicles)) for t in root.sections("tasks", min_len=1, max_len=1000)]
     ids = [t.id for t in tasks]
     if len(set(ids)) != len(ids):
         raise root.error("tasks", f"duplicate task ids in {ids}")
@@ -321,10 +333,56 @@ def load_mission(file: str | Path) -> Mission:
             "tasks", f"task id(s) {sorted(derived & set(ids))} are reserved for the localization of a tracked target"
         )
     root.done()
+    infeasible = _in_no_fly(tasks, targets, infos, zones)
+    if infeasible:
+        raise root.error("zones", f"no feasible plan: {infeasible}")
     return Mission(
         mid, str(file), desc, tuple(vehicles), tuple(targets), tuple(tasks),
         {v.id: v for v in infos}, tuple(zones), planning,
     )  # fmt: skip
+
+
+#: Largest team a mission may plan for (the scenario's limit too).
+MAX_VEHICLES = 100
+
+
+def _inside(zone: ZoneSpec, x: float, y: float) -> bool:
+    if not zone.polygon:
+        return math.hypot(x - zone.center[0], y - zone.center[1]) <= zone.radius
+    inside, pts = False, zone.polygon  # even-odd ray casting
+    for (x1, y1), (x2, y2) in zip(pts, pts[1:] + pts[:1], strict=True):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def _in_no_fly(tasks, targets, infos, zones) -> str:
+    """Why the mission cannot be flown because of its no-fly zones ('' if it can): a task's point, a survey
+    area's every vertex, a tracked target, or a vehicle's home inside a no-fly zone at the altitude flown
+    there (a zone whose floor and ceiling span it; NaN altitude: any)."""
+    nfz = [z for z in zones if z.kind == "no_fly"]
+    if not nfz:
+        return ""
+
+    def blocked(x: float, y: float, alt: float) -> str:
+        for z in nfz:
+            if (math.isnan(alt) or z.floor <= alt <= z.ceiling) and _inside(z, x, y):
+                return z.id
+        return ""
+
+    pos = {t.id: t.position for t in targets}
+    for t in tasks:
+        alt = t.formation.altitude if t.formation is not None else t.altitude
+        if t.point is not None and (z := blocked(*t.point, alt)):
+            return f"task {t.id!r}: its point ({t.point[0]:g}, {t.point[1]:g}) m is in no-fly zone {z!r}"
+        if t.area and all(blocked(x, y, alt) for x, y in t.area):
+            return f"task {t.id!r}: its whole survey area is in no-fly zone {blocked(*t.area[0], alt)!r}"
+        if t.type == "track_target" and t.target in pos and (z := blocked(*pos[t.target][:2], alt)):
+            return f"task {t.id!r}: target {t.target!r} is in no-fly zone {z!r}"
+    for v in infos:
+        if v.home is not None and (z := blocked(*v.home, math.nan)):
+            return f"vehicle {v.id!r}: its home ({v.home[0]:g}, {v.home[1]:g}) m is in no-fly zone {z!r}"
+    return ""
 
 
 def localize_task_id(target_id: str) -> str:
@@ -401,3 +459,28 @@ __all__ = [
     "needs_localization",
     "plan_formation_task",
 ]
+
+
+def allowed_mission_file(file: str, directories: list[str | Path]) -> Path:
+    """The mission file a /team/submit_mission request names, if it lies in one of `directories`.
+
+    Symlinks are resolved first (a link in a mission directory cannot point out of it); the file
+    must exist and be a regular file. Raises ConfigError naming the request's path (cut short) and
+    the directories, never anything of the file's content (it was a way to read any file).
+    """
+    shown = file if len(file) <= 120 else file[:117] + "..."
+    shown = "".join(c if c.isprintable() else "?" for c in shown)
+    if not file or "\0" in file:
+        raise ConfigError(shown or "<empty>", "", "expected the path of a mission YAML file")
+    dirs = [Path(d).resolve() for d in directories]
+    try:
+        real = Path(file).resolve(strict=True)
+    except (OSError, RuntimeError):
+        raise ConfigError(shown, "", "no such file") from None
+    if not any(real.is_relative_to(d) for d in dirs):
+        raise ConfigError(
+            shown, "", f"not in a mission directory ({', '.join(map(str, dirs))}; parameter mission_dirs)"
+        )
+    if not real.is_file():
+        raise ConfigError(shown, "", "not a regular file")
+    return real

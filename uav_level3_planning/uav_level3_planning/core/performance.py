@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from uav_team_common.geometry import inside_polygon as _inside
+
 
 @dataclass(frozen=True)
 class PerformanceConfig:
@@ -87,16 +89,6 @@ class Snapshot:
     collisions: int
     coverage: float
     recommendations: tuple[str, ...]
-
-
-def _inside(px: NDArray, py: NDArray, poly: NDArray) -> NDArray[np.bool_]:
-    inside = np.zeros(px.shape, dtype=bool)
-    x, y = poly[:, 0], poly[:, 1]
-    for i in range(len(poly)):
-        j = i - 1
-        cross = ((y[i] > py) != (y[j] > py)) & (px < (x[j] - x[i]) * (py - y[i]) / (y[j] - y[i] + 1e-300) + x[i])
-        inside ^= cross
-    return inside
 
 
 class PerformanceTracker:

@@ -11,7 +11,10 @@ Faults in ``sticky`` (default: engine_out) keep the vehicle out for the rest of
 the mission whatever FDI says later: an engine that failed in flight does not
 come back by itself, and its "clearing" is a flight phase the detector's model
 does not describe (a glide at constant energy rate, the aircraft on the ground).
-A new mission (:meth:`clear`) starts with every vehicle in.
+A new mission (:meth:`clear`) starts with every vehicle in. A clearing that
+FDI marks as a *retraction* of a false alarm (``retracted``: FaultReport active
+false with replan_requested true; FDI confirmed the vehicle healthy) re-admits
+the vehicle even from a sticky fault.
 """
 
 from __future__ import annotations
@@ -43,9 +46,11 @@ class FaultLedger:
             self.returning.add(vehicle)
         return True
 
-    def cleared(self, vehicle: str, fault: str, now: float) -> bool:
-        """The fault cleared; True if the vehicle is back at once (re-plan), else it waits for `delay`."""
-        if self.lost.get(vehicle) != fault or fault in self.sticky:
+    def cleared(self, vehicle: str, fault: str, now: float, retracted: bool = False) -> bool:
+        """The fault cleared; True if the vehicle is back at once (re-plan), else it waits for `delay`.
+
+        A sticky fault stays unless FDI `retracted` it (a false alarm)."""
+        if self.lost.get(vehicle) != fault or (fault in self.sticky and not retracted):
             return False
         self._cleared_at[vehicle] = now
         return self.due(now) == [vehicle]

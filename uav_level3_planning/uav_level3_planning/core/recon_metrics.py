@@ -34,14 +34,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uav_level3_planning.core.mission import Mission, ZoneSpec, finite_task_ids, localize_task_id
+from uav_team_common.geometry import inside_polygon
+from uav_team_common.vocabulary import Fault, PlanState, TaskState
 
-# Message constants mirrored (the core does not import the messages; tests check they agree).
-PLAN_PROPOSED, PLAN_APPROVED, PLAN_REJECTED, PLAN_EXECUTING, PLAN_COMPLETED, PLAN_ABORTED = range(6)
-STATUS_PENDING, STATUS_ACTIVE, STATUS_COMPLETED = 0, 1, 2
-FAULT_NAMES = {
-    1: "engine_out", 2: "surface_stuck", 3: "gps_loss", 4: "gps_bias", 5: "sensor_noise", 6: "comm_loss",
-    7: "heartbeat_loss", 8: "battery_low",
-}  # fmt: skip
+# The interfaces' constants (the core does not import the messages).
+PLAN_PROPOSED, PLAN_APPROVED, PLAN_REJECTED, PLAN_EXECUTING, PLAN_COMPLETED, PLAN_ABORTED = tuple(PlanState)
+STATUS_PENDING, STATUS_ACTIVE, STATUS_COMPLETED = TaskState.PENDING, TaskState.ACTIVE, TaskState.COMPLETED
+FAULT_NAMES = {int(f): f.label for f in Fault if f is not Fault.NONE}
 
 
 def stamp_s(stamp) -> float:
@@ -158,17 +157,6 @@ def add_tracks(rec: RunRecord, msg) -> None:
 
 # ---------------------------------------------------------------------------------------------------------------------
 # Geometry
-
-
-def inside_polygon(px: NDArray, py: NDArray, poly: NDArray) -> NDArray[np.bool_]:
-    """Even-odd rule, vectorised over points."""
-    inside = np.zeros(np.shape(px), dtype=bool)
-    x, y = poly[:, 0], poly[:, 1]
-    for i in range(len(poly)):
-        j = i - 1
-        cross = ((y[i] > py) != (y[j] > py)) & (px < (x[j] - x[i]) * (py - y[i]) / (y[j] - y[i] + 1e-300) + x[i])
-        inside ^= cross
-    return inside
 
 
 def zone_polygon(z: ZoneSpec, n: int = 48) -> NDArray[np.float64]:

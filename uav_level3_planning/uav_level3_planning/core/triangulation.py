@@ -43,13 +43,14 @@ Pure numpy/scipy: no rclpy, no global state, no I/O.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 from scipy.stats import chi2
+
+from uav_team_common.geometry import wrap_pi as _wrap
 
 __all__ = [
     "BearingFix",
@@ -128,12 +129,6 @@ class FusedEstimate:
 
 # ---------------------------------------------------------------------------------------------------------------------
 # Bearings
-
-
-def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap angles to (−π, π]."""
-    w = np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(w == -math.pi, math.pi, w)
 
 
 def world_bearings(relative: ArrayLike, yaw: ArrayLike) -> NDArray[np.float64]:

@@ -5,7 +5,7 @@
     ros2 run uav_level3_planning commander approve [--comment C] # approve the proposal on the table
     ros2 run uav_level3_planning commander reject [--comment C]
     ros2 run uav_level3_planning commander watch [--duration S]  # plans, task status, faults, alerts
-    ros2 run uav_level3_planning commander abort                 # abort: every vehicle returns
+    ros2 run uav_level3_planning commander abort                 # abort: cancel execution, every vehicle holds
 
 Each call is a short-lived ROS node (name commander_<pid>) in the same domain
 as the team. Exit code 0 on success, 1 when the team refused or did not
@@ -24,6 +24,7 @@ import rclpy
 from rclpy.node import Node
 
 from uav_level3_planning import names
+from uav_team_common import cli
 from uav_team_msgs.msg import FaultReport, TaskStatus, TeamPlan
 from uav_team_msgs.srv import ApprovePlan, SubmitMission
 
@@ -62,7 +63,7 @@ def plan_table(plan: TeamPlan) -> str:
 
 class Commander:
     def __init__(self, timeout: float) -> None:
-        rclpy.init()
+        cli.init()  # rclpy.init(); a bad --ros-args argument is one line, not a traceback
         self.node: Node = rclpy.create_node(f"commander_{os.getpid()}")
         self.timeout = timeout
         self.plan: TeamPlan | None = None
@@ -206,7 +207,7 @@ def _cmd_abort(c: Commander, a) -> int:
         print("no answer to the abort")
         return 1
     ok = c.spin_until(lambda: c.plan is not None and c.plan.state == TeamPlan.STATE_ABORTED)
-    print(f"abort {p.plan_id}: {'aborted: every vehicle returns' if ok else 'not confirmed on /team/plan'}")
+    print(f"abort {p.plan_id}: {'aborted: every vehicle holds' if ok else 'not confirmed on /team/plan'}")
     return 0 if ok else 1
 
 
@@ -214,7 +215,12 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--ros-args" in argv:
         argv = argv[: argv.index("--ros-args")]
-    ap = argparse.ArgumentParser(prog="commander", description="Commander's decision-support command line")
+    ap = argparse.ArgumentParser(
+        prog="commander",
+        description="Commander's decision-support command line",
+        epilog="example: ros2 run uav_level3_planning commander submit "
+        "install/uav_level3_planning/share/uav_level3_planning/missions/recon5.yaml",
+    )
     ap.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the team (default 10)")
     sub = ap.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("submit", help="submit a mission YAML and show the proposed plan")
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     s = sub.add_parser("watch", help="print plan changes, task status, faults and alerts")
     s.add_argument("--duration", type=float, default=0.0, help="seconds (0 = until Ctrl-C)")
     s.add_argument("--vehicles", nargs="*", help="vehicles to watch besides those of the plan")
-    sub.add_parser("abort", help="abort the mission: every vehicle returns")
+    sub.add_parser("abort", help="abort the mission: execution stops, every vehicle holds where it is")
     a = ap.parse_args(argv)
     if a.timeout <= 0 or not math.isfinite(a.timeout):
         ap.error("--timeout must be > 0")

@@ -22,7 +22,8 @@ from rclpy.node import Node
 from uav_level1_vehicle.convert import stamp_to_s
 from uav_level3_planning import names
 from uav_level3_planning.core.mission import ConfigError, load_mission
-from uav_team_common.params import Param, declare
+from uav_team_common import validate as V
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import AgentConfigError, run_agent
 from uav_team_msgs.msg import (
     AutopilotStatus,
@@ -45,6 +46,8 @@ PARAMS = (
     Param("prediction_horizon", 10.0, "Target motion prediction horizon", "s", 0.0, 3600.0),
     Param("stale_after", 3.0, "A vehicle without state for this long is reported STALE", "s", 0.1, 600.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "prediction_horizon", "stale_after")
 # diagnostic_msgs/DiagnosticStatus levels (VehicleSummary.health is a uint8; rclpy gives the constants as bytes)
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 KINDS = {"no_fly": Zone.KIND_NO_FLY, "hazard": Zone.KIND_HAZARD, "building": Zone.KIND_BUILDING}
@@ -61,7 +64,7 @@ def predict(track: Track, t_now: float, horizon: float) -> Point:
 class GlobalSituationAwarenessAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("global_situation_awareness_agent", namespace=namespace)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.horizon, self.stale_after = p["prediction_horizon"], p["stale_after"]
         self.mission = None
         if p["mission_file"]:
@@ -80,7 +83,16 @@ class GlobalSituationAwarenessAgent(Node):
         self.create_subscription(TeamPlan, names.TEAM_PLAN, self._on_plan, names.LATCHED_QOS)
         self.create_subscription(TrackArray, names.TEAM_TRACKS, self._on_tracks, names.COMMAND_QOS)
         self._watch([v for v in p["vehicles"] if v] + (list(self.mission.vehicles) if self.mission else []))
-        self.create_timer(1.0 / p["rate"], self._publish)
+        self._rate_timer = self.create_timer(1.0 / p["rate"], self._publish)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._rate_timer, v),
+                "prediction_horizon": lambda v: setattr(self, "horizon", v),
+                "stale_after": lambda v: setattr(self, "stale_after", v),
+            },
+        )
 
     def _watch(self, vehicles) -> None:
         subs = (
@@ -90,10 +102,11 @@ class GlobalSituationAwarenessAgent(Node):
             (FaultReport, names.FDI_FAULTS, self._on_fault, names.EVENT_QOS),
             (LocalSituation, names.LOCAL_SITUATION, self._on_local, names.COMMAND_QOS),
         )
-        for v in set(vehicles) - self.watched:
+        for v in set(V.valid_ids(vehicles)) - self.watched:  # an empty or hostile id from a plan: left out
             self.watched.add(v)
             for typ, topic, cb, qos in subs:
                 self.create_subscription(typ, names.vehicle_topic(v, topic), cb, qos)
+        V.guard_node(self)  # the new subscriptions behind the input checks too
 
     def _on_plan(self, plan: TeamPlan) -> None:
         self._watch(a.vehicle_id for a in plan.assignments)

@@ -15,7 +15,7 @@ from rclpy.node import Node
 from uav_level1_vehicle.convert import stamp_to_s
 from uav_level3_planning import names
 from uav_level3_planning.core.fusion import BearingPool, BearingReport
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import AgentConfigError, run_agent
 from uav_team_msgs.msg import Bearing, BearingArray, Track, TrackArray, VehicleState
 
@@ -27,12 +27,14 @@ PARAMS = (
     Param("window", 3.0, "Bearings older than this are not fused (> the bearing period, with margin)", "s", 0.05, 60.0),
     Param("min_observers", 2, "Vehicles that must see a target to triangulate it", "", 2, 100),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "window", "min_observers")
 
 
 class KnowledgeFusionAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("knowledge_fusion_agent", namespace=namespace)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.vehicles = [v for v in p["vehicles"] if v]
         if not self.vehicles:
             raise AgentConfigError("parameter vehicles is required, e.g. -p vehicles:=\\[uav1,uav2\\]")
@@ -46,7 +48,16 @@ class KnowledgeFusionAgent(Node):
             self.create_subscription(
                 VehicleState, names.vehicle_topic(v, names.STATE), self._on_state, names.SENSOR_QOS
             )
-        self.create_timer(1.0 / p["rate"], self._publish)
+        self._rate_timer = self.create_timer(1.0 / p["rate"], self._publish)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._rate_timer, v),
+                "window": lambda v: setattr(self.pool, "window", v),
+                "min_observers": lambda v: setattr(self.pool, "min_observers", v),
+            },
+        )
         self._skipped: dict[str, str] = {}
 
     def _on_state(self, m: VehicleState) -> None:

@@ -19,6 +19,14 @@ Subscribes  /<id>/state (positions for bids and routes), /<id>/mission/status
 Mission completion: when every finite task (core/mission.finite_task_ids) is
             completed the plan is published as COMPLETED (and an ExecuteMission
             goal, if one runs, succeeds)
+Action      /team/execute_mission (ExecuteMission, docs/console.md "Action semantics"):
+            the goal follows the approved plan through its re-plans (feedback at
+            1 Hz) and ends when the plan completes (succeeded), when a newly
+            submitted mission replaces it (aborted), or when it is cancelled:
+            cancel = stop executing and hold, as PX4's Hold / Aerostack2's
+            behaviour cancel: every vehicle gets an assignment without tasks
+            (level 2 holds it where it is), the plan is published ABORTED.
+            Returning home is a separate decision (a return mission, or rtl).
 
 The planning itself is core/planner.py (task library, auction, A*).
 """
@@ -27,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
@@ -39,7 +48,7 @@ from uav_level3_planning.core.localization import LocalizationMonitor
 from uav_level3_planning.core.mission import (
     ConfigError,
     Mission,
-    TaskRequest,
+    allowed_mission_file,
     finite_task_ids,
     load_mission,
     localize_task_id,
@@ -47,7 +56,7 @@ from uav_level3_planning.core.mission import (
 )
 from uav_level3_planning.core.planner import Plan, PlannedTask, plan_mission
 from uav_level3_planning.core.readmission import FaultLedger
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set
 from uav_team_common.runtime import AgentConfigError, run_agent
 from uav_team_msgs.action import ExecuteMission
 from uav_team_msgs.msg import (
@@ -80,9 +89,17 @@ PARAMS = (
         ["engine_out"],
         "Faults whose vehicle stays out of the plan for the rest of the mission, even if FDI later clears them",
     ),  # fmt: skip
+    Param(
+        "mission_dirs",
+        "",
+        "Comma-separated directories /team/submit_mission reads missions from ('': the installed missions and"
+        " the working directory); a path elsewhere is refused",
+    ),
     Param("localize_fixes", 3, "Consecutive fused fixes within localize_sigma that localize a target", "", 1, 1000),
     Param("localize_sources", 2, "Vehicles a fused fix must come from to count for localization", "", 2, 100),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("auto_approve", "replan_on_fault", "position_wait")
 
 FAULT_NAMES = {
     FaultReport.FAULT_ENGINE_OUT: "engine_out",
@@ -138,10 +155,21 @@ def task_msg(pt: PlannedTask, cruise: float = math.nan) -> Task:
 class MissionPlanningAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("mission_planning_agent", namespace=namespace)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
+        self.p_mission_dirs = p["mission_dirs"]
         self.auto_approve = p["auto_approve"]
         self.replan_on_fault = p["replan_on_fault"]
         self.position_wait = p["position_wait"]
+
+        on_set(
+            self,
+            PARAMS,
+            {
+                "auto_approve": lambda v: setattr(self, "auto_approve", v),
+                "replan_on_fault": lambda v: setattr(self, "replan_on_fault", v),
+                "position_wait": lambda v: setattr(self, "position_wait", v),
+            },
+        )
         self.localize_fixes = p["localize_fixes"]
         self.localize_sources = p["localize_sources"]
         self.localizer = LocalizationMonitor({})
@@ -172,7 +200,7 @@ class MissionPlanningAgent(Node):
         self.create_service(ApprovePlan, names.APPROVE_PLAN_SRV, self._on_approve)
         self.create_service(SubmitMission, names.SUBMIT_MISSION_SRV, self._on_submit)
         self.create_subscription(TrackArray, names.TEAM_TRACKS, self._on_tracks, names.COMMAND_QOS)
-        self.homes: dict[str, tuple[float, float]] = {}  # first position seen: where an abort sends the vehicle
+        self.homes: dict[str, tuple[float, float]] = {}  # first position seen (the vehicle's home)
         self._goal = None  # the ExecuteMission goal being run
         self._goal_done: Future | None = None
         ActionServer(
@@ -190,6 +218,12 @@ class MissionPlanningAgent(Node):
 
     # -- mission intake ---------------------------------------------------------------------------------------------
     def _start(self, mission: Mission) -> None:
+        if self._goal is not None and self._goal_done is not None:  # the running goal's plan is replaced
+            gh, done, self._goal = self._goal, self._goal_done, None
+            gh.abort()
+            why = f"replaced by mission {mission.id}"
+            done.set_result(ExecuteMission.Result(success=False, message=why))
+            self.get_logger().warn(f"execute_mission goal for plan {self.plan.plan_id}: {why}")
         for s in self._subs:
             self.destroy_subscription(s)
         self._subs.clear()
@@ -244,7 +278,7 @@ class MissionPlanningAgent(Node):
             res.message = "give the mission as a YAML file (mission_file); the message form is not supported yet"
             return res
         try:
-            mission = load_mission(req.mission_file)
+            mission = load_mission(allowed_mission_file(req.mission_file, self._mission_dirs()))
         except (ConfigError, OSError) as e:
             res.accepted, res.message = False, str(e)
             self.get_logger().error(f"mission refused: {e}")
@@ -317,7 +351,7 @@ class MissionPlanningAgent(Node):
             res.success, res.message = True, "rejected"
         return res
 
-    # -- execution (action /team/execute_mission; cancelling it aborts the mission) -------------------------------------
+    # -- execution (action /team/execute_mission; cancelling it stops the mission: every vehicle holds) -----------------
     def _on_goal(self, goal: ExecuteMission.Goal) -> GoalResponse:
         ok = (
             self.plan is not None
@@ -368,9 +402,9 @@ class MissionPlanningAgent(Node):
         done = [t for t in finite if t in self.completed]
         res = ExecuteMission.Result(tasks_completed=len(done), tasks_total=len(finite))
         if gh.is_cancel_requested:
-            self._abort("aborted by the commander")
+            self._hold("cancelled by the commander")
             gh.canceled()
-            res.success, res.message = False, "aborted: every vehicle returns"
+            res.success, res.message = False, "cancelled: every vehicle holds its position"
         elif self.mission_complete:
             gh.succeed()
             res.success, res.message = True, f"all {len(finite)} tasks completed"
@@ -385,17 +419,18 @@ class MissionPlanningAgent(Node):
         self._goal = None
         self._goal_done.set_result(res)
 
-    def _abort(self, why: str) -> None:
+    def _hold(self, why: str) -> None:
+        """Stop executing: every vehicle gets an assignment without tasks, which level 2 flies as hold."""
         self.plan.state = TeamPlan.STATE_ABORTED
         self.plan.reason = why
         self.plan.header.stamp = self.get_clock().now().to_msg()
         for a in self.plan.assignments:
-            home = self.homes.get(a.vehicle_id) or self.mission.info(a.vehicle_id).home or (0.0, 0.0)
-            a.tasks = [task_msg(PlannedTask(TaskRequest(f"return_{a.vehicle_id}", "return", point=home), (home,)))]
+            a.tasks = []
             a.plan_revision = self.plan.revision
+            a.header.stamp = self.plan.header.stamp
             self.pub_task[a.vehicle_id].publish(a)
         self.pub_plan.publish(self.plan)
-        self.get_logger().warn(f"plan {self.plan.plan_id} r{self.plan.revision} {why}: every vehicle returns")
+        self.get_logger().warn(f"plan {self.plan.plan_id} r{self.plan.revision} {why}: every vehicle holds")
 
     # -- inputs -------------------------------------------------------------------------------------------------------
     def _on_state(self, msg: VehicleState) -> None:
@@ -440,8 +475,8 @@ class MissionPlanningAgent(Node):
             if self.ledger.detected(v, name, returning=msg.action == FaultReport.ACTION_RETURN):
                 self._propose(f"{name} {v}")
         elif not msg.active:
-            if self.ledger.cleared(v, name, self._now()):
-                self._propose(f"{name} cleared {v}")
+            if self.ledger.cleared(v, name, self._now(), retracted=msg.replan_requested):  # FDI: a false alarm
+                self._propose(f"{name} {'retracted' if msg.replan_requested else 'cleared'} {v}")
             elif self.lost.get(v) == name and name in self.ledger.sticky:
                 self.get_logger().info(f"{name} of {v} reported cleared: {v} stays out ({name} is a sticky fault)")
             elif self.lost.get(v) == name:
@@ -452,6 +487,14 @@ class MissionPlanningAgent(Node):
     def _readmit(self) -> None:
         for v in self.ledger.due(self._now()):
             self._propose(f"fault cleared {v} (for {self.ledger.delay:g} s)")
+
+    def _mission_dirs(self) -> list[str]:
+        dirs = [d.strip() for d in self.p_mission_dirs.split(",") if d.strip()]
+        if not dirs:
+            from ament_index_python.packages import get_package_share_directory
+
+            dirs = [str(Path(get_package_share_directory("uav_level3_planning")) / "missions"), str(Path.cwd())]
+        return dirs
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from uav_level1_vehicle.convert import stamp_to_s
 from uav_level3_planning import names
 from uav_level3_planning.core.performance import PerformanceConfig, PerformanceTracker
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent
 from uav_team_msgs.msg import TaskStatus, TeamPerformance, TeamPlan, TrackArray, VehicleState
 
@@ -38,12 +38,14 @@ PARAMS = (
     Param("swath", 40.0, "Sensor swath of a surveying vehicle", "m", 0.1, 1e4),
     Param("state_timeout", 3.0, "A vehicle whose state is older than this is left out", "s", 0.1, 600.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "swath", "state_timeout")
 
 
 class PerformanceMeasurementAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("performance_measurement_agent", namespace=namespace)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         cfg = PerformanceConfig(
             radius_tol=p["radius_tol"], gap_tol_deg=p["gap_tol_deg"], hold=max(p["hold"], 1e-9),
             collision_distance=p["collision_distance"], safety_distance=p["safety_distance"],
@@ -62,7 +64,16 @@ class PerformanceMeasurementAgent(Node):
         self.create_subscription(TeamPlan, names.TEAM_PLAN, self._on_plan, names.LATCHED_QOS)
         self.create_subscription(TrackArray, names.TEAM_TRACKS, self._on_tracks, names.COMMAND_QOS)
         self._watch(v for v in p["vehicles"] if v)
-        self.create_timer(1.0 / p["rate"], self._publish)
+        self._rate_timer = self.create_timer(1.0 / p["rate"], self._publish)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._rate_timer, v),
+                "swath": lambda v: setattr(self, "swath", v),
+                "state_timeout": lambda v: setattr(self, "state_timeout", v),
+            },
+        )
 
     def _watch(self, vehicles) -> None:
         for v in set(vehicles) - self.watched:

@@ -19,7 +19,8 @@ from rclpy.node import Node
 from uav_level1_vehicle.convert import stamp_to_s
 from uav_level3_planning import names
 from uav_level3_planning.core.qos import Observed, QosConfig, assess
-from uav_team_common.params import Param, declare
+from uav_team_common import validate as V
+from uav_team_common.params import Param, declare, on_set, replaced, set_timer_rate
 from uav_team_common.runtime import run_agent
 from uav_team_msgs.msg import LinkQuality, LinkQualityArray, NeighborTable, TeamPlan, VehicleState
 
@@ -33,12 +34,14 @@ PARAMS = (
     Param("max_state_age", _D.max_state_age, "Age of a state estimate that raises an alert", "s", 0.01, 600.0),
     Param("broadcast_rate", _D.broadcast_rate, "Transmit rate of the communication agents", "Hz", 0.01, 1000.0),
 )
+#: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
+LIVE = ("rate", "max_loss", "max_latency", "max_age", "max_state_age", "broadcast_rate")
 
 
 class QosAssessmentAgent(Node):
     def __init__(self, namespace: str | None = "/team") -> None:
         super().__init__("qos_assessment_agent", namespace=namespace)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         self.cfg = QosConfig(
             max_loss=p["max_loss"], max_latency=p["max_latency"], max_age=p["max_age"],
             max_state_age=p["max_state_age"], broadcast_rate=p["broadcast_rate"],
@@ -51,10 +54,22 @@ class QosAssessmentAgent(Node):
         self.pub = self.create_publisher(LinkQualityArray, names.TEAM_QOS, names.COMMAND_QOS)
         self.create_subscription(TeamPlan, names.TEAM_PLAN, self._on_plan, names.LATCHED_QOS)
         self._watch(v for v in p["vehicles"] if v)
-        self.create_timer(1.0 / p["rate"], self._publish)
+        self._rate_timer = self.create_timer(1.0 / p["rate"], self._publish)
+        on_set(
+            self,
+            PARAMS,
+            {
+                "rate": lambda v: set_timer_rate(self._rate_timer, v),
+                "max_loss": lambda v: setattr(self, "cfg", replaced(self.cfg, max_loss=v)),
+                "max_latency": lambda v: setattr(self, "cfg", replaced(self.cfg, max_latency=v)),
+                "max_age": lambda v: setattr(self, "cfg", replaced(self.cfg, max_age=v)),
+                "max_state_age": lambda v: setattr(self, "cfg", replaced(self.cfg, max_state_age=v)),
+                "broadcast_rate": lambda v: setattr(self, "cfg", replaced(self.cfg, broadcast_rate=v)),
+            },
+        )
 
     def _watch(self, vehicles) -> None:
-        for v in set(vehicles) - self.watched:
+        for v in set(V.valid_ids(vehicles)) - self.watched:  # an empty or hostile id from a plan: left out
             self.watched.add(v)
             self.create_subscription(
                 NeighborTable, names.vehicle_topic(v, names.COMM_NEIGHBORS), self._on_table, names.SENSOR_QOS
@@ -62,6 +77,7 @@ class QosAssessmentAgent(Node):
             self.create_subscription(
                 VehicleState, names.vehicle_topic(v, names.STATE), self._on_state, names.SENSOR_QOS
             )
+        V.guard_node(self)  # the new subscriptions behind the input checks too
 
     def _on_plan(self, plan: TeamPlan) -> None:
         self._watch(a.vehicle_id for a in plan.assignments)

@@ -867,6 +867,60 @@ class MultirotorController:
 # ---------------------------------------------------------------------------
 # JSBSim model
 # ---------------------------------------------------------------------------
+
+#: What JSBSim 1.3's stock F450 prints at every load, and why it is harmless (said once per process).
+_F450_KNOWN = ("INCOMPATIBLE CFG FILE", "Current version needed", "You have version", "Failed to tie property")
+_F450_EXPLAINED = False
+
+
+def load_model_explained(fdm: jsbsim.FGFDMExec, model: str) -> bool:
+    """fdm.load_model(model), with the F450's known load-time warnings explained once instead of printed.
+
+    The F450 of the jsbsim wheel declares ``version="3.0"`` where JSBSim 1.3 expects 2.0 ("INCOMPATIBLE
+    CFG FILE ... RESULTS WILL BE UNPREDICTABLE"; the file uses nothing newer), and its stock
+    systems/SensorImu.xml names two components each AccelX, AccelY, AccelZ and temp_C, so their 16
+    malfunction/randomseed properties cannot be tied twice ("Failed to tie property"). Neither touches
+    the flight model: the project reads no JSBSim sensor property (its sensors are its own). Any other
+    output passes through unchanged; UAV_JSBSIM_VERBOSE=1 shows everything.
+    """
+    import os
+    import sys
+    import tempfile
+
+    global _F450_EXPLAINED
+    if os.environ.get("UAV_JSBSIM_VERBOSE") or model.lower() != "f450":
+        return fdm.load_model(model)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = (os.dup(1), os.dup(2))
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 1)
+        os.dup2(held.fileno(), 2)
+        try:
+            ok = fdm.load_model(model)
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+        held.seek(0)
+        lines = held.read().decode(errors="replace").splitlines()
+    known = [ln for ln in lines if any(k in ln for k in _F450_KNOWN)]
+    other = [ln for ln in lines if ln.strip() and ln not in known]
+    if other:
+        print("\n".join(other), file=sys.stderr, flush=True)
+    if known and not _F450_EXPLAINED:
+        _F450_EXPLAINED = True
+        print(
+            f"JSBSim F450: {len(known)} known load-time warnings hidden (its files say version 3.0, JSBSim 1.3 "
+            "expects 2.0; its SensorImu.xml ties 16 sensor properties twice); harmless: no JSBSim sensor "
+            "property is used. UAV_JSBSIM_VERBOSE=1 shows them.",
+            file=sys.stderr,
+            flush=True,
+        )
+    return ok
+
+
 class JSBSimMultirotor:
     """The JSBSim F450 quadcopter started hovering or on the ground at an ENU
     pose.
@@ -894,9 +948,9 @@ class JSBSimMultirotor:
             1.4 kg, natural frequency ~80 rad/s) make JSBSim's ground contact
             chatter at 120 Hz — the vehicle resting on its gear walks about
             2.5 cm/s — and are quiet from 240 Hz up.
-        quiet: Lower JSBSim's debug level (process-wide).  The F450 files
-            still make JSBSim print a version warning and a few "Failed to
-            tie property" lines (duplicate sensor names) on load.
+        quiet: Lower JSBSim's debug level (process-wide).  The known
+            load-time warnings of the F450 files are replaced by one
+            explanation per process (see `load_model_explained`).
 
     Raises:
         RuntimeError: if JSBSim cannot load the model.
@@ -937,7 +991,7 @@ class JSBSimMultirotor:
         self._fdm.set_aircraft_path("aircraft")
         self._fdm.set_engine_path("engine")
         self._fdm.set_systems_path("systems")
-        if not self._fdm.load_model(model):
+        if not load_model_explained(self._fdm, model):
             raise RuntimeError(f"JSBSim could not load model {model!r} from {root}")
         self._fdm.set_dt(self._dt / self._substeps)
         self._model = model

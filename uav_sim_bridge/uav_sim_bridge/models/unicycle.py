@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uav_team_common.geometry import wrap_pi
+
 __all__ = [
     "UnicycleParams",
     "UnicycleState",
@@ -44,13 +46,6 @@ __all__ = [
     "step",
     "ground_velocity",
 ]
-
-
-def wrap_pi(angle: ArrayLike) -> NDArray[np.float64]:
-    """Wrap angles (rad) to ``(-pi, pi]``."""
-    a = np.asarray(angle, dtype=float)
-    w = math.pi - np.mod(math.pi - a, 2.0 * math.pi)
-    return np.where(w <= -math.pi, w + 2.0 * math.pi, w)
 
 
 @dataclass(frozen=True)

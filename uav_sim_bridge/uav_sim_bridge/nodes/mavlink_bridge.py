@@ -110,8 +110,8 @@ PARAMS = (
         30.0,
     ),
     Param("offboard_warmup", 1.0, "PX4: stream setpoints this long before switching to OFFBOARD", "s", 0.3, 10.0),
-    Param("telemetry_rate", 10.0, "Requested rate of position, attitude and velocity telemetry", "Hz", 1.0, 50.0),
-    Param("status_telemetry_rate", 2.0, "Requested rate of GPS, system and HUD telemetry", "Hz", 0.2, 10.0),
+    Param("telemetry_rate", 10.0, "Requested rate of position, attitude, velocity and GPS telemetry", "Hz", 1.0, 50.0),
+    Param("status_telemetry_rate", 2.0, "Requested rate of system, HUD and EKF telemetry", "Hz", 0.2, 10.0),
     Param(
         "telemetry_timeout", 5.0, "Ask for telemetry again if no position came this long after asking", "s", 1.0, 60.0
     ),
@@ -123,7 +123,33 @@ PARAMS = (
         "plane_lookahead", 300.0, "Fixed wing HEADING_ALT_SPEED: distance of the guided point ahead", "m", 50.0, 5000.0
     ),
     Param("reposition_period", 1.0, "ArduPlane: period of DO_REPOSITION updates of the guided point", "s", 0.2, 10.0),
+    Param("fence_radius", 20000.0, "Setpoints farther than this from the map origin are refused", "m", 10.0, 1e6),
+    Param("fence_min_z", -500.0, "Setpoints below this ENU z are refused", "m", -10000.0, 0.0),
+    Param("fence_max_z", 10000.0, "Setpoints above this ENU z are refused", "m", 10.0, 30000.0),
+    Param(
+        "max_origin_distance",
+        100000.0,
+        "Autopilot positions farther than this from the map origin are dropped (no position yet, or a wrong origin)",
+        "m",
+        100.0,
+        2e7,
+    ),
+    Param(
+        "heading_latency",
+        0.25,
+        "ArduPlane HEADING_ALT_SPEED: ground-side latency from the autopilot's state to the heading command; "
+        "the command leads the turn by it",
+        "s",
+        0.0,
+        2.0,
+    ),
     Param("signing_key_file", "", "MAVLink 2 signing key (32 raw bytes, 64 hex digits or base64); '' = no signing"),
+    Param(
+        "signing_setup",
+        False,
+        "Send the key to each autopilot with SETUP_SIGNING (in clear: a trusted link only) and accept its unsigned "
+        "frames until it signs",
+    ),
     Param("signing_allow_unsigned", [""], "Message names accepted unsigned when signing is on (e.g. RADIO_STATUS)"),
     Param("poll_rate", 50.0, "Rate at which the links are read and served", "Hz", 10.0, 500.0),
     Param("status_rate", 5.0, "Rate of /<id>/autopilot/status", "Hz", 0.5, 50.0),
@@ -215,6 +241,7 @@ class MavlinkBridge(Node):
                 self.get_logger().warn(warning)
         allowed = _allowed_ids(p["signing_allow_unsigned"])
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.errors = 0
         now = time.monotonic()
         self.vehicles: dict[str, _Vehicle] = {}
         try:
@@ -257,9 +284,13 @@ class MavlinkBridge(Node):
             max_climb_rate=p["max_climb_rate"],
             plane_lookahead=p["plane_lookahead"],
             reposition_period=p["reposition_period"],
+            heading_latency=p["heading_latency"],
             ready_log_period=p["ready_log_period"],
             datagram=spec.url.datagram,
             signing=signing,
+            fence=core.Fence(p["fence_radius"], p["fence_min_z"], p["fence_max_z"]),
+            max_origin_distance=p["max_origin_distance"],
+            signing_setup=bool(p["signing_setup"]) and key is not None,
         )
         transport = open_transport(spec.url, now)
         link = core.MavlinkLink(spec.vehicle_id, cfg, transport.send)
@@ -313,21 +344,33 @@ class MavlinkBridge(Node):
     def _poll(self) -> None:
         now = time.monotonic()
         for v in self.vehicles.values():
-            tr, link = v.transport, v.link
-            tr.poll(now)
-            for data, source in tr.receive():
-                if link.feed(data, now):
-                    tr.learn(source)
-            link.tick(now)
-            if v.was_ok and not link.link_ok:
-                tr.reset("no autopilot heartbeat", now)
-            v.was_ok = link.link_ok
-            self._drain(v)
-            self._publish_telemetry(v)
-            key = (link.mode_name(), link.telemetry.armed, link.link_ok)
-            if key != v.last_key:
-                v.last_key = key
-                v.pub_status.publish(self._status(v))
+            try:
+                self._serve(v, now)
+            except Exception as exc:  # one link's fault never takes the others (or the process) down
+                self.errors += 1
+                self.get_logger().error(
+                    f"{v.spec.vehicle_id}: internal error serving the link ({self.errors} so far): {exc!r}",
+                    throttle_duration_sec=5.0,
+                )
+
+    def _serve(self, v: _Vehicle, now: float) -> None:
+        tr, link = v.transport, v.link
+        tr.poll(now)
+        for data, source in tr.receive():
+            if not tr.accepts(source, link.link_ok):
+                continue
+            if link.feed(data, now):
+                tr.learn(source)
+        link.tick(now)
+        if v.was_ok and not link.link_ok:
+            tr.reset("no autopilot heartbeat", now)
+        v.was_ok = link.link_ok
+        self._drain(v)
+        self._publish_telemetry(v)
+        key = (link.mode_name(), link.telemetry.armed, link.link_ok)
+        if key != v.last_key:
+            v.last_key = key
+            v.pub_status.publish(self._status(v))
 
     def _drain(self, v: _Vehicle) -> None:
         log = self.get_logger()
@@ -390,7 +433,8 @@ class MavlinkBridge(Node):
                 v.pub_odom.publish(self._odom(v, pos))
         if t.gps_count != v.last_gps:
             v.last_gps = t.gps_count
-            v.pub_gps.publish(self._gps(v))
+            if t.fix_type >= mavlink.GPS_FIX_TYPE_2D_FIX:  # without a fix its lat/lon are 0, 0: not a position
+                v.pub_gps.publish(self._gps(v))
 
     def _odom(self, v: _Vehicle, pos: np.ndarray) -> Odometry:
         t, m = v.link.telemetry, v.odom
@@ -434,6 +478,8 @@ class MavlinkBridge(Node):
             values = v.link.diagnostics(now)
             values["transport_errors"] = str(v.transport.errors)
             values["transport_reconnects"] = str(v.transport.reconnects)
+            values["internal_errors"] = str(self.errors)
+            values["foreign_sources_dropped"] = str(v.transport.foreign_dropped)
             st = DiagnosticStatus(name=f"{self.get_name()}: {vid}", hardware_id=str(v.spec.url))
             link = v.link
             if link.target is None:

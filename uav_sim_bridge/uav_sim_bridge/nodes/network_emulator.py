@@ -88,6 +88,8 @@ PARAMS = (
 #: Parameters that may change at run time (the rest take effect only at start).
 LINK_PARAMS = ("range", "loss", "latency_mean", "latency_jitter", "bandwidth", "bandwidth_scope", "queue_limit")
 DYNAMIC = (*LINK_PARAMS, "partitions", "partition_schedule")
+#: What gen_config.py marks live (the rest is read-only).
+LIVE = DYNAMIC
 
 #: The team's broadcasts arrive best effort (SENSOR_QOS), from every vehicle: a deeper queue than
 #: SENSOR_QOS's 5 so that a short stall of this process is not an unmodelled loss.
@@ -123,7 +125,7 @@ def _parsed(name: str, parse, values: dict):
 class NetworkEmulator(Node):
     def __init__(self) -> None:
         super().__init__("network_emulator", namespace=names.SIM_NS)
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         vehicles = [v.strip().strip("/") for v in p["vehicles"] if v.strip()]
         bad = [v for v in vehicles if not _VEHICLE_ID.match(v)]
         if bad:

@@ -61,6 +61,7 @@ from uav_sim_bridge.models.hil_vehicles import HIL_MODELS, make_hil_vehicle
 from uav_sim_bridge.models.jsbsim_aircraft import DEFAULT_ORIGIN
 from uav_sim_bridge.models.types import AircraftState
 from uav_sim_bridge.scenario import check_vehicle_id
+from uav_team_common import cli
 from uav_team_common.params import Param, declare
 
 PARAMS = (
@@ -377,7 +378,7 @@ class Px4Hil(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    cli.init(args)  # --help, and bad arguments as one line
     try:
         node = Px4Hil()
     except (ValueError, RuntimeError) as exc:

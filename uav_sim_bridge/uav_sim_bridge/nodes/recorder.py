@@ -10,11 +10,21 @@ made again with the weaker QoS.
 
 Each message goes to the file as received (CDR bytes), with the schema rosbag2's
 MCAP storage writes (`ros2msg`, the full definition text from the installed .msg
-files), log_time = receive time on the node's clock (sim time under
-use_sim_time), publish_time = header.stamp when the type starts with a
-std_msgs/Header (else the receive time), sequence = the publisher's sequence
-number. The file gets its summary and footer when the node ends (SIGINT,
-SIGTERM, shutdown); `ros2 bag info/play` and Foxglove read it.
+files), sequence = the publisher's sequence number, and times in **wall
+clock** (UTC ns since the epoch), as `ros2 bag record` writes them without
+--use-sim-time and as Foxglove's timeline expects: log_time = the receive time,
+publish_time = the publisher's source timestamp (both never 0, also for /rosout
+before the first /clock). Simulated time stays in the data: /clock and each
+message's header.stamp (Foxglove: "log time" vs. "header stamp" ordering). A
+metadata record `recording` holds the wall-clock start (ISO 8601 and ns) and the
+simulated time at start. docs/recording.md says more.
+
+The file gets its summary and footer when the node ends (SIGINT, SIGTERM,
+shutdown); `ros2 bag info/play` and Foxglove read it. A finished chunk is written
+out every `flush_period`, so a kill -9 loses at most that much; such a file lacks
+its footer: `python -m uav_sim_bridge.recording recover FILE` repairs it, and a
+recorder started again on the same `output` repairs it itself and writes a new
+file beside it (<stem>_1.mcap, ...) instead of refusing.
 """
 
 from __future__ import annotations
@@ -24,7 +34,9 @@ import functools
 import importlib
 import os
 import sys
+import time
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -42,21 +54,24 @@ from uav_sim_bridge.recording import (
     McapRunWriter,
     OfferedQoS,
     TopicFilter,
+    fresh_path,
     full_definition,
-    header_stamp_ns,
+    is_complete,
     qos_profiles_yaml,
+    repair_in_place,
     request_policies,
     starts_with_header,
 )
 from uav_team_common.names import SIM_NS
-from uav_team_common.params import Param, declare
+from uav_team_common.params import READ_ONLY_NOTE, Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import AgentConfigError, run_agent
 
 PARAMS = (
     Param(
         "output",
         "",
-        "Path of the .mcap file to write (required; parent directories are made; an existing file is refused)",
+        "Path of the .mcap file to write (required; parent directories are made; if it exists, a new "
+        "<stem>_<n>.mcap beside it, after repairing it if a crash left it without its footer)",
     ),
     Param("topics", [], "Topics to record, absolute names; empty = every topic"),
     Param("exclude", [], "Regular expressions (searched anywhere in the name); a matching topic is not recorded"),
@@ -73,6 +88,8 @@ PARAMS = (
     ),
 )
 LIST_PARAMS = ("topics", "exclude")
+#: Parameters `ros2 param set` applies while the node runs; the rest are read-only.
+LIVE = ("discovery_period", "flush_period")
 
 
 def _declare_string_lists(node: Node, params: tuple[Param, ...]) -> dict[str, list[str]]:
@@ -80,7 +97,9 @@ def _declare_string_lists(node: Node, params: tuple[Param, ...]) -> dict[str, li
     out = {}
     for p in params:
         try:
-            descriptor = ParameterDescriptor(description=p.description, read_only=p.read_only)
+            descriptor = ParameterDescriptor(
+                description=p.description, read_only=True, additional_constraints=READ_ONLY_NOTE
+            )
             value = node.declare_parameter(p.name, Parameter.Type.STRING_ARRAY, descriptor).value
         except InvalidParameterTypeException as exc:
             raise ValueError(f"parameter '{p.name}': expected a list of strings ({exc})") from exc
@@ -130,13 +149,13 @@ class Recorder(Node):
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("recorder", namespace=namespace or SIM_NS)
         scalars = tuple(p for p in PARAMS if p.name not in LIST_PARAMS)
-        p = declare(self, scalars)
+        p = declare(self, scalars, live=LIVE)
         p.update(_declare_string_lists(self, tuple(p_ for p_ in PARAMS if p_.name in LIST_PARAMS)))
         if not p["output"]:
             raise AgentConfigError("parameter 'output' (path of the .mcap file) is required")
         self.output = Path(os.path.expanduser(p["output"])).resolve()
         if self.output.exists():
-            raise AgentConfigError(f"{self.output} exists; refusing to overwrite a recording")
+            self.output = self._after_restart(self.output)
         self.filter = TopicFilter(p["topics"], p["exclude"], p["include_hidden"])
         self.depth = p["queue_depth"]
         self.topics: dict[str, _Topic] = {}
@@ -148,14 +167,58 @@ class Recorder(Node):
         except OSError as exc:
             raise AgentConfigError(f"cannot write {self.output}: {exc}") from exc
         atexit.register(self.close)
+        self.wall_start_ns = time.time_ns()
+        self.writer.add_metadata(
+            "recording",
+            {
+                "wall_clock_start": datetime.fromtimestamp(self.wall_start_ns * 1e-9, UTC).isoformat(),
+                "wall_clock_start_ns": str(self.wall_start_ns),
+                "sim_time_at_start_ns": str(self.get_clock().now().nanoseconds),
+                "use_sim_time": str(bool(self.get_parameter("use_sim_time").value)).lower(),
+                "time_base": "log_time, publish_time: wall clock (UTC ns since the epoch), as ros2 bag record; "
+                "simulated time: /clock and header.stamp",
+            },
+        )
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # keeps discovering while sim time stands still
-        self.create_timer(p["discovery_period"], self._discover, clock=wall)
-        if p["flush_period"] > 0.0:
-            self.create_timer(p["flush_period"], self.writer.flush, clock=wall)
+        self._wall = wall
+        self._discovery_timer = self.create_timer(p["discovery_period"], self._discover, clock=wall)
+        self._flush_timer = None
+        self._set_flush_period(p["flush_period"])
+        on_set(
+            self,
+            scalars,
+            {
+                "discovery_period": lambda v: set_timer_rate(self._discovery_timer, 1.0 / v),
+                "flush_period": self._set_flush_period,
+            },
+        )
         self.get_logger().info(
             f"recording {'every topic' if not self.filter.topics else sorted(self.filter.topics)} to {self.output}"
         )
         self._discover()
+
+    def _set_flush_period(self, period: float) -> None:
+        """Write out the chunk every `period` s of wall time (0: only at the end)."""
+        if self._flush_timer is not None:
+            self.destroy_timer(self._flush_timer)
+            self._flush_timer = None
+        if period > 0.0:
+            self._flush_timer = self.create_timer(period, self.writer.flush, clock=self._wall)
+
+    def _after_restart(self, old: Path) -> Path:
+        """A recorder started again on an existing file: repair it if a crash cut it, write a new one."""
+        if not is_complete(old):
+            try:
+                res = repair_in_place(old)
+            except OSError as exc:
+                raise AgentConfigError(f"{old} exists and cannot be repaired: {exc}") from exc
+            self.get_logger().warn(
+                f"{old} had no footer (the recorder was killed?): repaired in place, "
+                f"{res.messages} messages on {res.channels} topics kept"
+            )
+        new = fresh_path(old)
+        self.get_logger().info(f"{old} exists: recording to {new} instead")
+        return new
 
     # --- graph -------------------------------------------------------------------------
     def _discover(self) -> None:
@@ -237,13 +300,14 @@ class Recorder(Node):
         )
 
     # --- data --------------------------------------------------------------------------
-    def _on_message(self, rec: _Topic, data: bytes, info: dict) -> None:
+    def _on_message(self, rec: _Topic, data: bytes, info: dict | None = None) -> None:
         if self.writer.closed:
             return
-        now = self.get_clock().now().nanoseconds
-        publish = header_stamp_ns(data) if rec.has_header else None
-        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        self.writer.write(rec.name, data, now, publish if publish else now, seq if seq and seq < 2**32 else 0)
+        now = time.time_ns()  # wall clock, also under use_sim_time (rosbag2 without --use-sim-time)
+        info = info if isinstance(info, dict) else {}
+        sent = info.get("source_timestamp") or 0
+        seq = info.get("publication_sequence_number")
+        self.writer.write(rec.name, data, now, sent if sent > 0 else now, seq if seq and seq < 2**32 else 0)
 
     def close(self) -> None:
         """Finish the MCAP (summary, footer) and close the file; safe to call more than once."""

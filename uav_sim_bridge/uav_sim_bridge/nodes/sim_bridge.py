@@ -20,6 +20,11 @@ in arrival order per vehicle - so the step at which it acts does not depend on
 process timing (what this guarantees: uav_sim_bridge/README.md, "Time").
 The scenario is validated before anything is published; a bad file ends the
 process with status 2 and a message naming the file and the key.
+Checkpoints: with `checkpoint_file`, the state is written there every
+`checkpoint_period` s of simulated time (uav_sim_bridge/checkpoint.py); with
+`resume`, the simulator starts from it - its state and simulated time - instead
+of the scenario's initial conditions (a checkpoint it refuses: status 2, the
+reason). The bring-up restarts a killed simulator so (docs/bringup.md).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -41,18 +47,29 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 
-from uav_sim_bridge import names
+from uav_sim_bridge import checkpoint, names
 from uav_sim_bridge.frames import quaternion_tuple_from_euler
+from uav_sim_bridge.lockstep import HOLD, LockstepMembers, SetpointWatchdog
 from uav_sim_bridge.mavlink_endpoint import MavlinkVehicleEndpoint
 from uav_sim_bridge.mavlink_signing import SigningConfig, load_key_file
 from uav_sim_bridge.models.gps import GpsFix, GpsParams
-from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, MODE_NAMES, Setpoint
+from uav_sim_bridge.models.setpoint_modes import (
+    LOITER_RADIUS,
+    MODE_HEADING_ALT_SPEED,
+    MODE_HOLD,
+    MODE_NAMES,
+    MODE_RETURN,
+    MODE_VELOCITY,
+    Setpoint,
+)
 from uav_sim_bridge.models.types import AircraftState
 from uav_sim_bridge.scenario import HOVERING_MODELS, ConfigError, VehicleSpec, check_vehicle_id, load_scenario
-from uav_sim_bridge.sim_core import FAULTS, Periodic, TeamSimulator, mavlink_command
+from uav_sim_bridge.sim_core import FAULTS, Periodic, TeamSimulator, mavlink_command, mavlink_setpoint
 from uav_sim_bridge.truth_log import TruthLog
+from uav_team_common import cli
+from uav_team_common import validate as V
 from uav_team_common.names import SIM_GPS  # not re-exported by uav_sim_bridge.names (yet)
-from uav_team_common.params import Param, declare
+from uav_team_common.params import Param, declare, on_set
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
 from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
 
@@ -93,7 +110,29 @@ PARAMS = (
     Param("ground_truth_rate", 10.0, "Rate of /sim/ground_truth", "Hz", 0.1, 500.0),
     Param("clock_rate", 50.0, "Rate of /clock (also published at every lockstep tick)", "Hz", 1.0, 2000.0),
     Param(
-        "setpoint_timeout", 1.0, "A vehicle whose setpoints are older than this holds its last command", "s", 0.05, 60.0
+        "lockstep_drop_after",
+        4.0,
+        "Lockstep: a vehicle whose controller has not answered for this long (wall time) is dropped from the wait"
+        " (reported on /diagnostics; taken back at its next setpoint)",
+        "s",
+        0.1,
+        3600.0,
+    ),
+    Param(
+        "setpoint_timeout",
+        1.0,
+        "A streamed setpoint (HEADING_ALT_SPEED, VELOCITY) older than this (sim time) turns into HOLD",
+        "s",
+        0.05,
+        60.0,
+    ),
+    Param(
+        "setpoint_return_after",
+        30.0,
+        "After this much more time without a setpoint, a vehicle held by the setpoint timeout returns home",
+        "s",
+        0.1,
+        3600.0,
     ),
     Param(
         "loiter_radius",
@@ -113,7 +152,29 @@ PARAMS = (
         "If set, write the ground-truth time series there (trajectories.csv, and ground_truth.npz at full precision)",
     ),
     Param("mavlink_signing_key_file", "", "MAVLink 2 signing key of the vehicles' MAVLink endpoints ('' = no signing)"),
+    Param(
+        "checkpoint_file",
+        "",
+        "Write the simulator's state here every checkpoint_period (atomically; '' = no checkpoints); "
+        "resume reads it back",
+    ),
+    Param(
+        "checkpoint_period",
+        1.0,
+        "Simulated time between checkpoints (0 = none); a resume loses at most this much",
+        "s",
+        0.0,
+        3600.0,
+    ),
+    Param(
+        "resume",
+        False,
+        "Start from checkpoint_file (the state and simulated time of the last checkpoint) instead of the "
+        "scenario's initial conditions; without a checkpoint file yet, from the scenario's start",
+    ),
 )
+#: Parameters `ros2 param set` applies while the simulator runs; the rest are read-only.
+LIVE = ("real_time_factor", "odom_rate", "status_rate", "ground_truth_rate", "gps_rate", "clock_rate")
 
 
 def _resolve(path: str) -> Path:
@@ -151,7 +212,7 @@ def _rotate_inverse(q: tuple, v: tuple) -> tuple[float, float, float]:
 class SimBridge(Node):
     def __init__(self) -> None:
         super().__init__("sim_bridge", namespace="/sim")
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, live=LIVE)
         if not p["scenario_file"]:
             raise ConfigError("<parameter>", "scenario_file", "required: the scenario YAML to simulate")
         self.p = p
@@ -160,7 +221,9 @@ class SimBridge(Node):
         self.sim = TeamSimulator(
             self.scenario, p["physics_rate"], p["autopilot_rate"], loiter_radius=p["loiter_radius"], gps=gps
         )
-        self.ids = self.scenario.vehicle_ids()
+        self._resumed_from: float | None = None  # sim time resumed at (resume)
+        self._checkpoint_setup()
+        self.ids = list(self.sim.vehicles)  # the scenario's, or the checkpoint's (spawned / removed at run time)
         self.duration = self.scenario.duration if p["duration"] < 0 else p["duration"]
         pr = p["physics_rate"]
         self.sched = {
@@ -172,11 +235,33 @@ class SimBridge(Node):
             "tick": Periodic(p["lockstep_rate"], pr),
             "intake": Periodic(p["lockstep_rate"], pr),
         }
+        if self.sim.k:  # resumed: every schedule from the resumed step on (as a rate change does)
+            for sched in self.sched.values():
+                sched.n = int(self.sim.k / sched.every) + 1
+        self._rtf = p["real_time_factor"]
+        self._pace0: float | None = None  # wall time of simulated time 0 at the current real-time factor
+        rates = {"odom_rate": "odom", "status_rate": "status", "ground_truth_rate": "truth", "gps_rate": "gps"}
+        handlers = {k: (lambda v, s=s: self._set_rate(s, v)) for k, s in rates.items()}
+        handlers["clock_rate"] = lambda v: self._set_rate("clock", v)
+        handlers["real_time_factor"] = self._set_real_time_factor
+        on_set(self, PARAMS, handlers)
         self.last_setpoint: dict[str, float] = {}  # sim time of the newest setpoint received
-        self.answered: dict[str, float] = {}  # stamp of the newest setpoint
         self.rejected: dict[str, int] = {}
-        self.lockstep_members: set[str] = set(self.ids)  # spawned vehicles join at their first setpoint
+        # Who a lockstep tick waits for: the scenario's vehicles; spawned ones join at their first setpoint;
+        # a silent one is dropped after lockstep_drop_after s of wall time (uav_sim_bridge/lockstep.py).
+        self.members = LockstepMembers(p["lockstep_drop_after"], time.monotonic)
+        for v in self.ids:
+            self.members.add(v)
+        self.watchdog = SetpointWatchdog(
+            p["setpoint_timeout"], p["setpoint_return_after"], frozenset({MODE_HEADING_ALT_SPEED, MODE_VELOCITY})
+        )
+        self.rejections = V.Rejections(lambda line: self.get_logger().warning(line))
+        if self._resumed_from is not None:  # a resumed streamed mode still times out without setpoints
+            for vid, ap in self.sim.autopilots.items():
+                self.watchdog.accepted(vid, ap.mode, self.sim.t)
+        self.checkpoint_failures = 0
         self.lockstep_misses = 0
+        self._failed_seen = 0  # vehicles whose model failed (sim.failed), reported
         self.records: list[tuple] = []
         self.truth_log = TruthLog()
         self.inbox: list[tuple[str, AutopilotSetpoint]] = []  # lockstep: setpoints taken in, applied at the next tick
@@ -193,6 +278,7 @@ class SimBridge(Node):
         self.sub_setpoint: dict = {}
 
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_QOS, event_callbacks=_NO_EVENTS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", names.COMMAND_QOS)
         self.pub_truth = self.create_publisher(
             TrackArray, names.SIM_GROUND_TRUTH, names.SENSOR_QOS, event_callbacks=_NO_EVENTS
         )
@@ -211,11 +297,11 @@ class SimBridge(Node):
                 self.mavlink[v.id] = MavlinkVehicleEndpoint(
                     system_id=i + 1,
                     port=v.mavlink_port,
-                    vehicle_type="multirotor",
+                    vehicle_type="multirotor" if v.model == "f450" else "fixed_wing",  # ArduCopter / ArduPlane
                     origin=(o.lat, o.lon, o.alt),
                     signing=signing,
                 )
-                self.lockstep_members.discard(v.id)  # flown by its MAVLink client, not by ROS setpoints
+                self.members.remove(v.id)  # flown by its MAVLink client, not by ROS setpoints
                 self.get_logger().info(f"{v.id}: MAVLink endpoint on udp 127.0.0.1:{v.mavlink_port}, system id {i + 1}")
         self.pub_faults = self.create_publisher(FaultReport, names.SIM_FAULTS, names.EVENT_QOS)
         mode = "lockstep" if p["lockstep"] else f"real time x{p['real_time_factor']:g}"
@@ -224,10 +310,59 @@ class SimBridge(Node):
             f"{len(self.scenario.targets)} targets, {mode}, duration {self.duration:g} s"
         )
 
+    def _checkpoint_setup(self) -> None:
+        """Resume from the checkpoint file (resume), or clear a stale one; checkpoint every checkpoint_period."""
+        p = self.p
+        path = Path(p["checkpoint_file"]) if p["checkpoint_file"] else None
+        pr = p["physics_rate"]
+        self._cp_every = max(1, round(p["checkpoint_period"] * pr)) if path and p["checkpoint_period"] > 0 else 0
+        log = self.get_logger()
+        if p["resume"] and path is None:
+            raise ConfigError("<parameter>", "resume", "needs checkpoint_file (the checkpoint to resume from)")
+        if p["resume"] and path.exists():
+            cp = checkpoint.read(path, self.scenario, pr)  # CheckpointError (a ValueError): exit 2, the reason
+            lines = checkpoint.restore(self.sim, cp)
+            self._resumed_from = self.sim.t
+            age = time.time() - cp.wall_time
+            log.warning(
+                f"RESUMED from checkpoint {path} at simulated time {cp.t:.3f} s (step {cp.step}), taken {age:.1f} s "
+                f"ago (wall): {len(cp.vehicles)} vehicles, {len(cp.faults)} faults, wind "
+                f"({', '.join(f'{w:g}' for w in cp.wind)}) m/s, turbulence {cp.turbulence:g} m/s; what happened "
+                f"after it (at most {p['checkpoint_period']:g} s of simulated time) is lost"
+            )
+            for line in lines:
+                log.info(f"resumed {line}")
+        elif p["resume"]:
+            log.warning(f"resume: no checkpoint {path} yet: starting from the scenario's initial conditions (t = 0)")
+        elif path is not None and path.exists():
+            path.unlink()  # a previous run's: never resumed by a restart of this one
+            log.info(f"removed the previous run's checkpoint {path}")
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            for tmp in path.parent.glob(f".{path.name}.*.tmp"):  # a write cut short by a kill
+                tmp.unlink(missing_ok=True)
+            if self._cp_every:
+                unresumable = [v for v, m in self.sim.models.items() if m not in checkpoint.RESUMABLE_MODELS]
+                log.info(
+                    f"checkpoint every {self._cp_every / pr:g} s of simulated time to {path}"
+                    + (f"; NOT resumable: {unresumable} (model)" if unresumable else "")
+                )
+
+    def _write_checkpoint(self) -> None:
+        path = self.p["checkpoint_file"]
+        try:
+            checkpoint.write(path, checkpoint.capture(self.sim, time.time()))
+        except (OSError, ValueError) as exc:  # a full disk must not stop the simulation
+            self.checkpoint_failures += 1
+            self.get_logger().error(
+                f"checkpoint {path} not written at t = {self.sim.t:.2f} s ({type(exc).__name__}: {exc}); "
+                f"{self.checkpoint_failures} failures so far",
+                throttle_duration_sec=10.0,
+            )
+
     def _wire(self, v: str) -> None:
         """Publishers and the setpoint subscription of one vehicle."""
         self.last_setpoint[v] = -math.inf
-        self.answered[v] = -math.inf
         self.rejected[v] = 0
         pub = self.create_publisher
         self.pub_odom[v] = pub(
@@ -256,28 +391,43 @@ class SimBridge(Node):
         self.destroy_publisher(self.pub_gps.pop(v))
         self.destroy_publisher(self.pub_status.pop(v))
         self.destroy_subscription(self.sub_setpoint.pop(v))
-        for d in (self.last_setpoint, self.answered, self.rejected):
+        for d in (self.last_setpoint, self.rejected):
             d.pop(v, None)
-        self.lockstep_members.discard(v)
+        self.members.remove(v)
+        self.watchdog.forget(v)
 
     # -- run-time control -----------------------------------------------------------
+    def _refuse(self, what: str, res, exc: Exception):
+        """A refused service request: counted, logged with the input and the reason, answered."""
+        if isinstance(exc, V.Rejected):
+            line = self.rejections.note(exc, what)
+        else:  # ValueError from the core, or anything the core did not expect: never the simulator's end
+            kind = "" if isinstance(exc, ValueError) else f"{type(exc).__name__}: "
+            line = self.rejections.note(V.Rejected(what, kind + V.short(str(exc))))
+        res.success, res.message = False, line
+        return res
+
     def _on_spawn(self, req: SpawnVehicle.Request, res: SpawnVehicle.Response) -> SpawnVehicle.Response:
-        spec = VehicleSpec(
-            req.vehicle_id,
-            req.model or "zagi_mav",
-            (req.position.x, req.position.y, req.position.z),
-            req.yaw,
-            req.speed,
-        )
         try:
+            try:
+                check_vehicle_id(req.vehicle_id)  # the scenario's rule (lowercase ids), with its message
+            except ValueError as exc:
+                raise V.Rejected("vehicle_id", str(exc)) from None
+            vid = V.identifier("vehicle_id", req.vehicle_id)
+            V.identifier("model", req.model, allow_empty=True)
+            spec = VehicleSpec(
+                vid,
+                req.model or "zagi_mav",
+                V.position("position", V.xyz(req.position)),
+                V.angle("yaw", req.yaw),
+                V.number("speed", req.speed, 0.0, V.MAX_SPEED_MS, "m/s"),
+            )
             check_vehicle_id(spec.id)
             if spec.airspeed <= 0 and spec.model not in HOVERING_MODELS:
                 raise ValueError(f"speed must be > 0 m/s for a fixed-wing start, got {spec.airspeed}")
             self.sim.add_vehicle(spec)
-        except ValueError as exc:
-            res.success, res.message = False, f"spawn refused: {exc}"
-            self.get_logger().warn(res.message)
-            return res
+        except Exception as exc:  # JSBSim raises RuntimeError for a start it cannot trim (1e30 m, 1e9 m/s)
+            return self._refuse(names.SPAWN_VEHICLE_SRV, res, exc)
         self.ids.append(spec.id)
         self._wire(spec.id)
         res.success = True
@@ -287,11 +437,10 @@ class SimBridge(Node):
 
     def _on_remove(self, req: RemoveVehicle.Request, res: RemoveVehicle.Response) -> RemoveVehicle.Response:
         try:
+            V.identifier("vehicle_id", req.vehicle_id)
             self.sim.remove_vehicle(req.vehicle_id)
-        except ValueError as exc:
-            res.success, res.message = False, f"remove refused: {exc}"
-            self.get_logger().warn(res.message)
-            return res
+        except Exception as exc:
+            return self._refuse(names.REMOVE_VEHICLE_SRV, res, exc)
         self.ids.remove(req.vehicle_id)
         self._unwire(req.vehicle_id)
         res.success, res.message = True, f"removed {req.vehicle_id} at t={self.sim.t:.2f} s"
@@ -299,13 +448,12 @@ class SimBridge(Node):
         return res
 
     def _on_set_wind(self, req: SetWind.Request, res: SetWind.Response) -> SetWind.Response:
-        w = (req.wind.x, req.wind.y, req.wind.z)
         try:
-            self.sim.set_wind(w, turbulence=req.turbulence)  # the request sets both; turbulence 0 = none
-        except ValueError as exc:
-            res.success, res.message = False, f"wind refused: {exc}"
-            self.get_logger().warn(res.message)
-            return res
+            w = V.vector("wind", V.xyz(req.wind), 3, V.MAX_WIND_MS, "m/s")
+            sigma = V.number("turbulence", req.turbulence, 0.0, V.MAX_TURBULENCE_MS, "m/s")
+            self.sim.set_wind(w, turbulence=sigma)  # the request sets both; turbulence 0 = none
+        except Exception as exc:
+            return self._refuse(names.SET_WIND_SRV, res, exc)
         res.success, res.message = (
             True,
             (
@@ -338,6 +486,9 @@ class SimBridge(Node):
     def _on_inject_fault(self, req: InjectFault.Request, res: InjectFault.Response) -> InjectFault.Response:
         name = FAULT_NAMES.get(req.fault)
         try:
+            V.identifier("vehicle_id", req.vehicle_id)
+            V.number("magnitude", req.magnitude, -1e4, 1e4)
+            V.number("duration", req.duration, 0.0, V.MAX_DURATION_S, "s")
             if name is None:
                 raise ValueError(
                     f"fault code {req.fault} is not simulated yet (simulated: "
@@ -346,9 +497,8 @@ class SimBridge(Node):
                 )
             res.message = self._start_fault(req.vehicle_id, name, req.magnitude, req.duration)
             res.success = True
-        except ValueError as exc:
-            res.success, res.message = False, f"fault refused: {exc}"
-            self.get_logger().warn(res.message)
+        except Exception as exc:
+            return self._refuse(names.INJECT_FAULT_SRV, res, exc)
         return res
 
     def _serve_mavlink(self) -> None:
@@ -359,7 +509,14 @@ class SimBridge(Node):
             ep.update_state(v.state(), throttle=v.throttle)
             if ep.poll(self.sim.t):
                 intent = ep.intent()
-                self.sim.set_command(vid, mavlink_command(intent))
+                if ep.vehicle_type == "fixed_wing":
+                    why = self.sim.set_setpoint(vid, mavlink_setpoint(intent))
+                    if why:
+                        self.get_logger().warn(
+                            f"{vid}: MAVLink {intent.mode} {intent.kind}: refused by the autopilot: {why}"
+                        )
+                else:
+                    self.sim.set_command(vid, mavlink_command(intent))
                 self.get_logger().info(
                     f"{vid}: MAVLink {intent.mode} {'armed' if intent.armed else 'disarmed'}: {intent.kind}"
                 )
@@ -380,13 +537,74 @@ class SimBridge(Node):
     def _on_setpoint(self, vid: str, m: AutopilotSetpoint) -> None:
         if vid not in self.sim.vehicles:
             return  # removed while the message was in flight
-        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-        self.answered[vid] = max(self.answered[vid], t)
-        self.lockstep_members.add(vid)
+        try:
+            t = self._check_setpoint(m)
+        except V.Rejected as err:
+            self._reject(vid, f"{err.what}: {err.reason}")
+            return
+        stale = self.members.stale
+        # A setpoint stamped after the simulated time was sent before the simulator resumed from a checkpoint
+        # (simulated time went back to it): it proves the controller alive, but answers no tick of this time line.
+        back = self.members.answer(vid, t, self.sim.t)
+        if self.members.stale > stale and (self.members.stale == 1 or self.members.stale % 100 == 0):
+            self.get_logger().info(
+                f"{vid}: setpoint stamped {t:.3f} s, after the simulated time {self.sim.t:.3f} s (sent before the "
+                f"resume): answers no tick ({self.members.stale} so far)"
+            )
+        if back:
+            self._diagnose(DiagnosticStatus.OK, back, vid)
         if self.p["lockstep"]:
             self.inbox.append((vid, m))  # applied at the end of the next tick's wait (_apply_inbox)
             return
         self._apply_setpoint(vid, m)
+
+    def _check_setpoint(self, m: AutopilotSetpoint) -> float:
+        """Physical ranges of a setpoint (NaN = not given); its stamp as seconds. Raises V.Rejected."""
+        t = V.stamp("header.stamp", m.header.stamp.sec, m.header.stamp.nanosec)
+        if self.p["lockstep"] and t > self.sim.t + 60.0:
+            raise V.Rejected("header.stamp", f"{t:.3f} s is ahead of the simulation ({self.sim.t:.3f} s)")
+        V.angle("yaw", m.yaw, optional=True)
+        V.optional_number("yaw_rate", m.yaw_rate, -V.MAX_RATE_RADS, V.MAX_RATE_RADS, "rad/s")
+        V.optional_number("altitude", m.altitude, V.MIN_ALTITUDE_M, V.MAX_ALTITUDE_M, "m")
+        V.optional_number("airspeed", m.airspeed, 0.0, V.MAX_SPEED_MS, "m/s")
+        lim = (V.MAX_HORIZONTAL_M, V.MAX_HORIZONTAL_M)
+        for axis, x, hi in zip("xyz", V.xyz(m.position), (*lim, V.MAX_ALTITUDE_M), strict=True):
+            V.optional_number(f"position.{axis}", x, V.MIN_ALTITUDE_M if axis == "z" else -hi, hi, "m")
+        for axis, x in zip("xyz", V.xyz(m.velocity), strict=True):
+            V.optional_number(f"velocity.{axis}", x, -V.MAX_SPEED_MS, V.MAX_SPEED_MS, "m/s")
+        return t
+
+    def _diagnose(self, level: bytes, message: str, vid: str = "") -> None:
+        """One status on /diagnostics (lockstep drops and re-admissions, setpoint timeouts) and the log."""
+        st = DiagnosticStatus(level=level, name="sim_bridge: liveness", message=message, hardware_id=vid)
+        st.values = [
+            KeyValue(key="lockstep_drops", value=str(self.members.drops)),
+            KeyValue(key="lockstep_readmissions", value=str(self.members.readmissions)),
+            KeyValue(key="dropped", value=",".join(sorted(self.members.dropped))),
+            KeyValue(key="rejected_inputs", value=str(self.rejections.total + sum(self.rejected.values()))),
+        ]
+        out = DiagnosticArray(status=[st])
+        out.header.stamp = _stamp(self.sim.t)
+        self.pub_diag.publish(out)
+        if level == DiagnosticStatus.OK:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
+
+    def _watch_setpoints(self) -> None:
+        """The simulated autopilots' setpoint timeout: a silent stream holds, then returns home."""
+        for vid, action, age in self.watchdog.due(self.sim.t):
+            if vid not in self.sim.vehicles or vid in self.mavlink:
+                continue
+            mode = MODE_HOLD if action == HOLD else MODE_RETURN
+            why = self.sim.set_setpoint(vid, Setpoint(mode=mode))
+            what = "holds where it is" if action == HOLD else "returns home"
+            self._diagnose(
+                DiagnosticStatus.WARN,
+                f"{vid}: no setpoint for {age:.1f} s (setpoint_timeout {self.p['setpoint_timeout']:g} s): "
+                f"{what}{' - refused: ' + why if why else ''}",
+                vid,
+            )
 
     def _apply_inbox(self) -> None:
         """Lockstep: apply every setpoint taken in since the last tick, now (at the tick's physics step)."""
@@ -415,6 +633,7 @@ class SimBridge(Node):
             self._reject(vid, why)
             return
         self.last_setpoint[vid] = self.sim.t
+        self.watchdog.accepted(vid, m.mode, self.sim.t)
 
     def _reject(self, vid: str, why: str) -> None:
         self.rejected[vid] += 1
@@ -572,8 +791,15 @@ class SimBridge(Node):
 
     # -- the loop -----------------------------------------------------------------
     def _all_answered(self, t: float) -> list[str]:
-        """Lockstep members that have not answered tick t yet."""
-        return [v for v in self.ids if v in self.lockstep_members and self.answered[v] < t - 1e-6]
+        """Live lockstep members that have not answered tick t yet; drops those silent for too long."""
+        for vid, silence in self.members.check(t):
+            self._diagnose(
+                DiagnosticStatus.ERROR,
+                f"lockstep: {vid} has not answered for {silence:.1f} s of wall time (lockstep_drop_after "
+                f"{self.p['lockstep_drop_after']:g} s): dropped, the team goes on; it is taken back when it answers",
+                vid,
+            )
+        return [v for v in self.members.waiting_for(t) if v in self.sim.vehicles]
 
     def _wait(self, ex: SingleThreadedExecutor, ready, timeout: float, what: str) -> bool:
         """Spin until ready() is true or `timeout` wall seconds passed; re-publish time meanwhile."""
@@ -599,11 +825,22 @@ class SimBridge(Node):
             ex.spin_once(timeout_sec=0.05)
         return False
 
+    def _set_rate(self, name: str, rate: float) -> None:
+        """A publication schedule at a new rate from the current physics step on."""
+        sched = Periodic(rate, self.p["physics_rate"])  # ValueError above the physics rate: refused
+        sched.n = int(self.sim.k / sched.every) + 1
+        self.sched[name] = sched
+
+    def _set_real_time_factor(self, rtf: float) -> None:
+        if self._pace0 is not None:  # keep the simulated time now where it is, pace the rest at rtf
+            self._pace0 = time.monotonic() - self.sim.t / rtf
+        self._rtf = rtf
+
     def run(self, ex: SingleThreadedExecutor) -> None:
         p = self.p
         lockstep = p["lockstep"]
         self._publish(force_clock=True)
-        self.sched["tick"].due(0)  # ticks are answered from t = 1/lockstep_rate on
+        self.sched["tick"].due(self.sim.k)  # ticks are answered from one tick after the start (or resume) on
         if lockstep:
 
             def controllers_up() -> bool:
@@ -618,22 +855,29 @@ class SimBridge(Node):
                     v for v in self.ids if self.count_publishers(names.vehicle_topic(v, names.AUTOPILOT_SETPOINT)) == 0
                 ]
                 self.get_logger().warn(f"starting without controllers for {missing} after {p['start_timeout']:g} s")
+        self.members.restart_clock()  # silence counts from the first tick, not from the start-up wait
         wall0 = time.monotonic()
         cpu0 = time.process_time()  # this process's CPU (all its threads, DDS included)
         t_wall_report = wall0
-        rtf = p["real_time_factor"]
+        t_start = self.sim.t  # 0, or the resumed time
+        self._pace0 = wall0 - t_start / self._rtf
         while rclpy.ok():
             if self.duration > 0 and self.sim.t >= self.duration - 1e-9:
                 wall = time.monotonic() - wall0
                 cpu = time.process_time() - cpu0
                 self.get_logger().info(
-                    f"duration {self.duration:g} s reached: {self.sim.t:.1f} s simulated in {wall:.1f} s of wall time "
-                    f"(real-time factor {self.sim.t / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out; "
-                    f"CPU {cpu:.1f} s ({self.sim.t / max(cpu, 1e-9):.2f} simulated s per CPU s)"
+                    f"duration {self.duration:g} s reached: {self.sim.t - t_start:.1f} s simulated in {wall:.1f} s of "
+                    f"wall time (real-time factor {(self.sim.t - t_start) / max(wall, 1e-9):.2f}); {self.lockstep_misses} lockstep ticks timed out, "
+                    f"{self.members.drops} members dropped, {self.members.readmissions} taken back; "
+                    f"CPU {cpu:.1f} s ({(self.sim.t - t_start) / max(cpu, 1e-9):.2f} simulated s per CPU s)"
                 )
                 return
             for f in self.sim.step():
                 self._report_fault(f, active=False)
+            if len(self.sim.failed) > self._failed_seen:
+                self._failed_seen = len(self.sim.failed)
+                for vid, why in self.sim.failed.items():
+                    self._diagnose(DiagnosticStatus.ERROR, f"{vid}: vehicle model failed ({why}): frozen", vid)
             if self.sim.pending_events:
                 self._run_events()
             tick = lockstep and self.sched["tick"].due(self.sim.k)
@@ -644,6 +888,10 @@ class SimBridge(Node):
                     ex, lambda t=t: not self._all_answered(t), p["lockstep_timeout"], f"setpoints for t={t:.2f}"
                 )
                 self._apply_inbox()  # at this physics step, whenever within the wait they arrived
+                if self.members.all_dropped:  # nobody to wait for: real-time pace until someone answers again
+                    end = time.monotonic() + 1.0 / p["lockstep_rate"]
+                    while rclpy.ok() and self.members.all_dropped and time.monotonic() < end:
+                        ex.spin_once(timeout_sec=max(0.0, end - time.monotonic()))
                 if not ok and rclpy.ok():
                     self.lockstep_misses += 1
                     self.get_logger().warn(
@@ -651,7 +899,7 @@ class SimBridge(Node):
                         throttle_duration_sec=5.0,
                     )
             elif not lockstep:
-                target = wall0 + self.sim.t / rtf
+                target = self._pace0 + self.sim.t / self._rtf
                 while rclpy.ok():
                     left = target - time.monotonic()
                     if left <= 0:
@@ -659,16 +907,20 @@ class SimBridge(Node):
                     ex.spin_once(timeout_sec=left)
             if self.sched["intake"].due(self.sim.k):  # take in setpoints at the control rate, not every step
                 ex.spin_once(timeout_sec=0)
+                self._watch_setpoints()
                 if self.mavlink:
                     self._serve_mavlink()
+            if self._cp_every and self.sim.k % self._cp_every == 0:
+                self._write_checkpoint()  # at a step boundary, after this step's setpoints were applied
             now = time.monotonic()
             if now - t_wall_report > 10.0:
-                self.get_logger().info(f"t = {self.sim.t:.1f} s, real-time factor {self.sim.t / (now - wall0):.2f}")
+                rtf = (self.sim.t - t_start) / (now - wall0)
+                self.get_logger().info(f"t = {self.sim.t:.1f} s, real-time factor {rtf:.2f}")
                 t_wall_report = now
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    cli.init(args)  # --help, and bad arguments as one line
     try:
         node = SimBridge()
     except (ConfigError, ValueError, RuntimeError) as exc:
