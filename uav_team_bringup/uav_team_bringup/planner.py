@@ -33,8 +33,14 @@ from uav_team_bringup.teamfile import Hosting, Team
 #: Parameters every lockstep team needs, per level (the one place they are written).
 #: level1 / lockstep_guidance_lag: vehicle control answers a lockstep tick only with guidance at most 0.3 s old,
 #: so a level-2 process that falls behind slows the run instead of letting its vehicle fly stale guidance.
+#: level2 / loop_wall_late: fdi_agent distrusts its evidence after this much wall time between two checks. Its
+#: real-time default (1 s: a stalled process) would hold all the time in a lockstep run slower than 0.5x real
+#: time (a 0.5 s check period of simulated time is then over 1 s of wall time), and no engine out would ever be
+#: confirmed; in lockstep the simulator waits for the team, so the check in simulated time (loop_late_factor) and
+#: the input ages are what tell a late loop, and the wall bound only catches a process stopped for 30 s.
 LOCKSTEP_DEFAULTS: Mapping[str, Mapping[str, Any]] = {
     "level1": {"lockstep_guidance_lag": 0.3},
+    "level2": {"loop_wall_late": 30.0},
 }
 #: level3_stack (every level-3 agent): wait up to 30 s for every vehicle's position before the first plan.
 LEVEL3_FULL_DEFAULTS: Mapping[str, Any] = {"position_wait": 30.0}

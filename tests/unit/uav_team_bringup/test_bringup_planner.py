@@ -64,6 +64,9 @@ def test_lockstep_defaults_come_from_one_place_and_only_in_lockstep(tmp_path):
     )
     assert "lockstep_guidance_lag" not in ros_params(real["level1"].argv)
     assert "lockstep_guidance_lag" not in ros_params(lock["level2"].argv)
+    # fdi_agent's wall-time bound: a lockstep run slower than real time is not a stalled loop
+    assert ros_params(lock["level2"].argv)["loop_wall_late"] == ros_value(LOCKSTEP_DEFAULTS["level2"]["loop_wall_late"])
+    assert "loop_wall_late" not in ros_params(real["level2"].argv)
     # the team file wins over the default
     mine = by_name(
         plan(team("clock.mode=lockstep", "levels.level1.parameters.lockstep_guidance_lag=0.5"), FIVE, tmp_path)
