@@ -3,7 +3,10 @@
 
     python scripts/fault_campaign.py --quick     # in-process part, about a minute (the suite runs it)
     python scripts/fault_campaign.py --full      # + kill -9 of each process kind of a team (lockstep, real
-                                                 #   time) and a CPU hog on both cores during a real-time mission
+                                                 #   time, mission completion after the kills) and CPU hogs on both
+                                                 #   cores during real-time missions (pair, recon5)
+    python scripts/fault_campaign.py --kills     # the kill -9 part alone
+    python scripts/fault_campaign.py --hog recon5  # the reference mission in real time, both cores hogged
 
 Quick part, every agent of levels 1-3 instantiated in this process (one vehicle, the runtime's input
 guard installed as `ros2 run` does), the simulator with a small scenario:
@@ -453,30 +456,101 @@ def quick(tmp: Path) -> dict[str, Row]:
 
 
 # -- full part: process faults of a running team ---------------------------------------------------------------------
+KILL_KINDS = ("level1", "level2", "level3", "network", "recorder", "sim")  # every process kind of the pair team
+DETECT_WITHIN = 3.0  # s wall, kill -> the supervisor's "died" event (issue 12's acceptance)
+LOCKSTEP_WAIT = 5.0  # s wall: the longest the lockstep may stand still on a dead member (the acceptance)
+
+
+class _Probe:
+    """One rclpy node in its own context: /clock (wall time of every advance) and /team/plan."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+
+        from uav_team_common import names
+        from uav_team_msgs.msg import TeamPlan
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("campaign_kill_probe", context=self.ctx)
+        self.exe = SingleThreadedExecutor(context=self.ctx)
+        self.exe.add_node(self.node)
+        self.advances: list[tuple[float, float]] = []  # (wall, simulated) at each advance of /clock
+        self.plans: list = []
+        self.completed = TeamPlan.STATE_COMPLETED
+
+        def on_clock(m):
+            t = m.clock.sec + m.clock.nanosec * 1e-9
+            if not self.advances or t > self.advances[-1][1]:
+                self.advances.append((time.time(), t))
+
+        self.node.create_subscription(Clock, names.CLOCK, on_clock, names.CLOCK_QOS)
+        self.node.create_subscription(TeamPlan, names.TEAM_PLAN, self.plans.append, names.LATCHED_QOS)
+
+    def spin(self, seconds: float, until=None) -> bool:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < seconds:
+            self.exe.spin_once(timeout_sec=0.2)
+            if until is not None and until():
+                return True
+        return until is not None and until()
+
+    def stall(self, t0: float, t1: float) -> float:
+        """Longest wall interval without a /clock advance within [t0, t1]."""
+        marks = [t0, *(w for w, _ in self.advances if t0 < w < t1), t1]
+        return max(b - a for a, b in zip(marks, marks[1:], strict=False))
+
+    def close(self) -> None:
+        import rclpy
+
+        self.exe.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
 def full(tmp: Path, rows: dict[str, Row]) -> None:
     """kill -9 of each process kind of a bring-up team mid-mission, lockstep and real time; CPU hog."""
+    kill_part(tmp, rows)
+    hog_run(tmp, rows, "pair")
+    hog_run(tmp, rows, "recon5")
+
+
+def kill_part(tmp: Path, rows: dict[str, Row]) -> None:
+    """The pair team on a finite mission (tests/data/pair_watch_mission.yaml, recorded to MCAP): each process
+    kind is killed with SIGKILL in turn; detection, restart and rejoin are timed from the supervisor's events,
+    the lockstep's standstill from /clock; then the mission must complete (the plan COMPLETED) and every
+    recording file must open (after the restarted recorder's repair)."""
     import json
     import signal
     import subprocess
+
+    from uav_sim_bridge.recording import is_complete
 
     data = ROOT / "tests" / "data"
     for mode in ("--lockstep", "--realtime"):
         logs = tmp / f"team{mode}"
         events = logs / "events.jsonl"
+        mcap = tmp / f"team{mode}.mcap"
         cmd = ["ros2", "run", "uav_team_bringup", "team", "default", "--scenario", str(data / "pair.yaml"),
-               "--mission", str(data / "pair_mission.yaml"), mode, "--logs", str(logs), "--events", str(events)]  # fmt: skip
+               "--mission", str(data / "pair_watch_mission.yaml"), mode, "--logs", str(logs), "--events", str(events),
+               "--mcap", str(mcap)]  # fmt: skip
+        probe = _Probe()
         team = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
         try:
 
             def evs(events=events):
                 return [json.loads(x) for x in events.read_text().splitlines()] if events.exists() else []
 
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 300 and not any(e.get("event") == "started" and e.get("name") == "sim"
-                                                         for e in evs()):  # fmt: skip
-                time.sleep(1.0)
-            time.sleep(20.0)  # mid-mission
-            for kind in ("level1", "level2", "level3", "network"):
+            def ev(kind, name, after):
+                return next((e for e in evs() if e.get("event") == kind and e.get("name") == name
+                             and e.get("t", 0) > after), None)  # fmt: skip
+
+            probe.spin(300.0, lambda: any(e.get("event") == "started" and e.get("name") == "sim" for e in evs()))
+            probe.spin(20.0)  # mid-mission
+            for kind in KILL_KINDS:
                 row = rows.setdefault(f"kill -9 {kind} {mode[2:]}", Row(f"kill -9 {kind} {mode[2:]}"))
                 started = [e for e in evs() if e.get("event") == "started" and e.get("name") == kind]
                 if not started or "pid" not in started[-1]:
@@ -486,92 +560,159 @@ def full(tmp: Path, rows: dict[str, Row]) -> None:
                 pid = int(started[-1]["pid"])
                 t_kill = time.time()
                 os.kill(pid, signal.SIGKILL)
-                back = None
-                t1 = time.monotonic()
-                while time.monotonic() - t1 < 120:
-                    later = [e for e in evs() if e.get("name") == kind and e.get("event") in ("rejoined", "started")
-                             and e.get("t", 0) > t_kill]  # fmt: skip
-                    if any(e["event"] == "rejoined" for e in later):
-                        back = next(e for e in later if e["event"] == "rejoined")
-                        break
-                    time.sleep(0.5)
+                probe.spin(120.0, lambda kind=kind, t_kill=t_kill: ev("rejoined", kind, t_kill) is not None)
+                died, back = ev("died", kind, t_kill), ev("rejoined", kind, t_kill)
                 if back is None:
                     row.deaths += 1
                     row.note(f"{kind} not rejoined within 120 s")
-                else:
+                    continue
+                detect = died["t"] - t_kill if died else math.inf
+                text = f"{kind}: detected {detect:.2f} s, rejoined {back['t'] - t_kill:.1f} s after the kill"
+                ok = detect <= DETECT_WITHIN
+                if mode == "--lockstep" and kind in ("level1", "level2"):
+                    probe.spin(LOCKSTEP_WAIT + 5.0)
+                    stall = probe.stall(t_kill, time.time())
+                    text += f"; lockstep stood still at most {stall:.1f} s"
+                    ok = ok and stall <= LOCKSTEP_WAIT
+                row.note(text)
+                if ok:
                     row.clear += 1
-                    row.note(f"{kind} rejoined {back['t'] - t_kill:.1f} s after the kill")
-                time.sleep(10.0)
-            row = rows.setdefault(f"team {mode[2:]}", Row(f"team {mode[2:]}"))
+                else:
+                    row.wrong += 1
+                    row.note(f"over a bound: detection <= {DETECT_WITHIN} s, lockstep standstill <= {LOCKSTEP_WAIT} s")
+                probe.spin(10.0)
+            row = rows.setdefault(f"mission after the kills {mode[2:]}", Row(f"mission after the kills {mode[2:]}"))
             row.tried += 1
+            done = probe.spin(900.0, lambda probe=probe: bool(probe.plans) and probe.plans[-1].state == probe.completed)
             if team.poll() is not None:
                 row.deaths += 1
                 row.note(f"the supervisor ended (exit {team.returncode})")
+            elif not done:
+                row.wrong += 1
+                last = probe.plans[-1].state if probe.plans else "none"
+                row.note(f"the plan did not reach COMPLETED within 900 s (last state {last})")
             else:
                 row.clear += 1
+                t_sim = probe.advances[-1][1] if probe.advances else math.nan
+                row.note(f"plan COMPLETED at simulated t = {t_sim:.0f} s after {len(KILL_KINDS)} kills")
         finally:
             try:
                 os.killpg(team.pid, signal.SIGTERM)
                 team.wait(30)
             except (ProcessLookupError, subprocess.TimeoutExpired):
                 os.killpg(team.pid, signal.SIGKILL)
-    hog_run(tmp, rows)
+            probe.close()
+        row = rows.setdefault(f"recording after the kills {mode[2:]}", Row(f"recording after the kills {mode[2:]}"))
+        files = sorted(tmp.glob(f"team{mode}*.mcap"))
+        row.tried += len(files)
+        bad = [f.name for f in files if not is_complete(f)]
+        row.wrong += len(bad)
+        row.clear += len(files) - len(bad)
+        row.lost = "0" if files and not bad else f"{len(bad)} files"
+        row.note(f"{len(files)} MCAP files (one per recorder start), {len(bad)} do not open: {bad}")
 
 
-def hog_run(tmp: Path, rows: dict[str, Row]) -> None:
-    """A real-time pair mission with two `while 1: pass` processes: false FaultReports counted."""
+HOG_FLIGHTS = {
+    # name: (team file, scenario, mission, vehicles, wall seconds observed, faults the scenario injects)
+    "pair": ("default", "tests/data/pair.yaml", "tests/data/pair_mission.yaml", ("uav1", "uav2"), 180.0, ()),
+    "recon5": (
+        "uav_team_bringup/teams/recon5.yaml", "uav_sim_bridge/scenarios/recon5.yaml",
+        "uav_level3_planning/missions/recon5.yaml", ("uav1", "uav2", "uav3", "uav4", "uav5"), 330.0,
+        (("uav2", 1),),  # engine_out of uav2 at t = 120 s (FaultReport.FAULT_ENGINE_OUT)
+    ),
+}  # fmt: skip
+
+
+def dropped_for_good(reasons: list[str], ids, faulty: set[str]) -> list[str]:
+    """Vehicles (not in ``faulty``) that a plan revision took out and no later revision took back.
+
+    The mission planner's revision reasons (mission_planning_agent._on_fault / _readmit): "<fault> <id>" (engine_out uav2)
+    takes a vehicle out; "<fault> cleared <id>", "<fault> retracted <id>", "fault cleared <id> (...)" take it
+    back. Any other reason that names a vehicle (a target localized, "initial") does neither."""
+    out: dict[str, bool] = {}
+    for reason in reasons:
+        words = reason.replace("(", " ").split()
+        back = "cleared" in words or "retracted" in words
+        for v in ids:
+            if v in words and v not in faulty and (back or words[-1] == v):
+                out[v] = not back
+    return sorted(v for v, o in out.items() if o)
+
+
+def hog_run(tmp: Path, rows: dict[str, Row], flight: str = "pair") -> None:
+    """A real-time mission with two `while 1: pass` processes saturating both cores.
+
+    Counted: FaultReports that are active and not a fault the scenario injects (false), FDI's timing
+    statuses (its own "overloaded, evidence not trusted"), and vehicles dropped for good (a plan revision
+    that takes a vehicle out for a fault it does not have, not followed by one that takes it back)."""
     import signal
     import subprocess
 
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
 
     from uav_team_common import names
-    from uav_team_msgs.msg import FaultReport
+    from uav_team_msgs.msg import FaultReport, TeamPlan
 
-    data = ROOT / "tests" / "data"
+    teamfile, scen, mission, ids, observe, injected = HOG_FLIGHTS[flight]
     hogs = [subprocess.Popen([sys.executable, "-c", "while 1: pass"], start_new_session=True) for _ in range(2)]
-    logs = tmp / "team_hog"
+    logs = tmp / f"team_hog_{flight}"
     team = subprocess.Popen(
-        ["ros2", "run", "uav_team_bringup", "team", "default", "--scenario", str(data / "pair.yaml"), "--mission",
-         str(data / "pair_mission.yaml"), "--realtime", "--logs", str(logs)],
+        ["ros2", "run", "uav_team_bringup", "team", teamfile if teamfile == "default" else str(ROOT / teamfile),
+         "--scenario", str(ROOT / scen), "--mission", str(ROOT / mission), "--realtime", "--logs", str(logs)],
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
     )  # fmt: skip
-    row = rows.setdefault("CPU hog real time", Row("CPU hog real time"))
+    row = rows.setdefault(f"CPU hog real time ({flight})", Row(f"CPU hog real time ({flight})"))
+    ctx = Context()
     try:
-        rclpy.init()
-        node = rclpy.create_node("campaign_hog_probe")
+        rclpy.init(context=ctx)
+        node = rclpy.create_node("campaign_hog_probe", context=ctx)
+        exe = SingleThreadedExecutor(context=ctx)
+        exe.add_node(node)
         faults: list = []
-        for v in ("uav1", "uav2"):
+        for v in ids:
             node.create_subscription(
                 FaultReport, names.vehicle_topic(v, names.FDI_FAULTS), faults.append, names.EVENT_QOS
             )
         timing: list = []  # fdi_agent's <ns>/fdi_agent/timing statuses: proof that FDI ran, and whether it trusted
+        plans: list = []
+        node.create_subscription(TeamPlan, names.TEAM_PLAN, plans.append, names.LATCHED_QOS)
 
         def on_diag(m):
             timing.extend(st for st in m.status if st.name.endswith("/fdi_agent/timing"))
 
         node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, names.COMMAND_QOS)
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 180.0:
-            rclpy.spin_once(node, timeout_sec=0.5)
+        while time.monotonic() - t0 < observe and team.poll() is None:
+            exe.spin_once(timeout_sec=0.5)
         row.tried += 1
-        false = [f for f in faults if f.active]
+        false = [f for f in faults if f.active and (f.vehicle_id, f.fault) not in injected]
+        true = [f for f in faults if f.active and (f.vehicle_id, f.fault) in injected]
         degraded = sum(1 for st in timing if st.level != DiagnosticStatus.OK)
+        dropped = dropped_for_good([pl.reason for pl in plans], ids, {v for v, _ in injected})
+        completed = any(pl.state == TeamPlan.STATE_COMPLETED for pl in plans)
         row.note(f"{len(timing)} FDI timing statuses received, {degraded} of them degraded (evidence not trusted)")
+        row.note(f"{len(true)} FaultReports of the injected faults {list(injected)}; plan revisions: "
+                 + ", ".join(f"r{pl.revision} {pl.reason}" for pl in plans[-6:]))  # fmt: skip
         if not timing:
             row.deaths += 1
             row.note("no FDI diagnostics at all: the check would be vacuous (the team did not run)")
-        elif false:
-            row.wrong += len(false)
+        elif false or dropped:
+            row.wrong += len(false) + len(dropped)
             for f in false[:3]:
                 row.note(f"false FaultReport {f.vehicle_id} fault {f.fault}: {f.description[:100]}")
+            if dropped:
+                row.note(f"vehicles dropped for good: {dropped}")
         else:
             row.clear += 1
-            row.note(f"180 s with both cores hogged: {len(faults)} FaultReports, 0 active")
+            row.note(f"{observe:.0f} s with both cores hogged: {len(faults)} FaultReports, {len(false)} false, "
+                     f"no vehicle dropped; mission {'completed' if completed else 'not completed'}")  # fmt: skip
+        exe.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
     finally:
+        rclpy.try_shutdown(context=ctx)
         for p in hogs:
             os.killpg(p.pid, signal.SIGKILL)
         os.killpg(team.pid, signal.SIGTERM)
@@ -604,14 +745,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="the in-process part only (about a minute)")
     ap.add_argument("--full", action="store_true", help="also kill -9 each process kind of a team and a CPU hog")
-    ap.add_argument("--hog", action="store_true", help="only the CPU-hog real-time mission")
+    ap.add_argument("--hog", choices=sorted(HOG_FLIGHTS), help="only the CPU-hog real-time mission of this flight")
+    ap.add_argument("--kills", action="store_true", help="only the kill -9 part (lockstep and real time)")
     opts = ap.parse_args(argv)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="fault_campaign_") as d:
         tmp = Path(d)
         rows: dict[str, Row] = {}
         if opts.hog:
-            hog_run(tmp, rows)
+            hog_run(tmp, rows, opts.hog)
+        elif opts.kills:
+            kill_part(tmp, rows)
         else:
             rows = quick(tmp)
             if opts.full and not opts.quick:

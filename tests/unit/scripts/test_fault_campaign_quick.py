@@ -27,3 +27,16 @@ def test_quick_campaign_has_no_agent_death_and_no_wrong_action():
     assert tried > 1000 and clear > tried // 2, total
     assert deaths == 0 and wrong == 0, r.stdout
     assert r.returncode == 0
+
+
+def test_dropped_for_good_reads_the_planners_revision_reasons():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from fault_campaign import dropped_for_good
+
+    ids = ("uav1", "uav2", "uav3")
+    reasons = ["initial", "t1 localized at (-200, -230) m, 1-sigma 3.0 m from 3 vehicles", "engine_out uav2"]
+    assert dropped_for_good(reasons, ids, {"uav2"}) == []  # the injected fault: not a false drop
+    assert dropped_for_good([*reasons, "engine_out uav1"], ids, {"uav2"}) == ["uav1"]
+    assert dropped_for_good([*reasons, "engine_out uav1", "engine_out retracted uav1"], ids, {"uav2"}) == []
+    assert dropped_for_good(["gps_loss uav3", "fault cleared uav3 (for 10 s)"], ids, set()) == []
+    assert dropped_for_good(["gps_loss uav3", "gps_loss cleared uav3", "comm_loss uav3"], ids, set()) == ["uav3"]
