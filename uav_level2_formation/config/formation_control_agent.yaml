@@ -8,3 +8,8 @@
     rate: 10.0  # [live] Rate of the formation law (consensus runs at its spec's dt) [Hz], range [0.1, 100.0]
     bearing_timeout: 3.0  # [live] Bearings older than this are stale: no command is sent [s], range [0.1, 60.0]
     neighbor_timeout: 1.0  # [live] A neighbour table older than this is stale [s], range [0.05, 60.0]
+    target_velocity_from_track: false  # [read-only] Bearing law: fly in the target's frame with the velocity of the local situation's target track (false: the static-target form)
+    target_track_max_age: 2.0  # [read-only] A target track updated longer ago than this is not used [s], range [0.1, 30.0]
+    target_track_max_angle: 10.0  # [read-only] The track must lie within this of the target bearing [deg], range [0.5, 45.0]
+    target_track_max_sigma: 2.0  # [read-only] A track velocity with a larger 1-sigma per axis is not used [m/s], range [0.1, 20.0]
+    target_max_speed: 30.0  # [read-only] A target track faster than this is refused as implausible [m/s], range [0.5, 100.0]

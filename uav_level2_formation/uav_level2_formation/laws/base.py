@@ -78,6 +78,11 @@ class LawInput:
             table, e.g. bearings from the sensor with an empty table: a
             bearing-only law needs no identities (seed 002).
 
+    Target motion (optional):
+        target_velocity: (2,) m/s ENU ground velocity of the target, or None
+            (unknown: a law flies the static-target form).  From the local
+            situation's target track (situation/target_motion.py).
+
     t: time of the instant, s.
     """
 
@@ -92,6 +97,7 @@ class LawInput:
     bearings: NDArray[np.float64] = field(default_factory=lambda: _empty(0))
     bearing_ids: tuple[str, ...] | None = None
     t: float = 0.0
+    target_velocity: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -125,6 +131,10 @@ class LawInput:
             s(self, "bearing_ids", bids)
         tb = self.target_bearing
         s(self, "target_bearing", None if tb is None or not math.isfinite(float(tb)) else float(tb))
+        tv = self.target_velocity
+        if tv is not None:
+            vx, vy = (float(v) for v in tv)
+            s(self, "target_velocity", (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else None)
         for name in ("yaw", "speed", "t"):
             v = float(getattr(self, name))
             if not math.isfinite(v):

@@ -2,7 +2,9 @@
 
 Subscribes  formation/spec (FormationSpec, latched; from local mission planning;
             a new spec switches the law at run time), sensing/bearings
-            (BearingArray), state (VehicleState), comm/neighbors (NeighborTable)
+            (BearingArray), state (VehicleState), comm/neighbors (NeighborTable),
+            local/situation (LocalSituation: the target track's velocity, with
+            `target_velocity_from_track`, for the bearing law in the target's frame)
 Publishes   formation/command (GuidanceCommand) at `rate` (consensus: at its dt)
             while a spec is active and its inputs are fresh; nothing otherwise
             (vehicle control then holds)
@@ -25,22 +27,43 @@ from uav_level2_formation.convert import guidance_msg, neighbors_of, spec_view
 from uav_level2_formation.formation_setup import Prepared, prepare
 from uav_level2_formation.laws.base import LawInput
 from uav_level2_formation.laws.bearing_circular import HeldBearings
+from uav_level2_formation.situation.target_motion import TargetMotionConfig, TrackView, target_velocity
 from uav_team_common.params import Param, declare, on_set, set_timer_rate
 from uav_team_common.runtime import run_agent, vehicle_id_of
-from uav_team_msgs.msg import Bearing, BearingArray, FormationSpec, GuidanceCommand, NeighborTable, VehicleState
+from uav_team_msgs.msg import (
+    Bearing,
+    BearingArray,
+    FormationSpec,
+    GuidanceCommand,
+    LocalSituation,
+    NeighborTable,
+    VehicleState,
+)
 
 PARAMS = (
     Param("rate", 10.0, "Rate of the formation law (consensus runs at its spec's dt)", "Hz", 0.1, 100.0),
     Param("bearing_timeout", 3.0, "Bearings older than this are stale: no command is sent", "s", 0.1, 60.0),
     Param("neighbor_timeout", 1.0, "A neighbour table older than this is stale", "s", 0.05, 60.0),
+    Param(
+        "target_velocity_from_track",
+        False,
+        "Bearing law: fly in the target's frame with the velocity of the local situation's target track "
+        "(false: the static-target form)",
+    ),
+    Param("target_track_max_age", 2.0, "A target track updated longer ago than this is not used", "s", 0.1, 30.0),
+    Param("target_track_max_angle", 10.0, "The track must lie within this of the target bearing", "deg", 0.5, 45.0),
+    Param(
+        "target_track_max_sigma", 2.0, "A track velocity with a larger 1-sigma per axis is not used", "m/s", 0.1, 20.0
+    ),
+    Param("target_max_speed", 30.0, "A target track faster than this is refused as implausible", "m/s", 0.5, 100.0),
 )
 #: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
 LIVE = ("rate", "bearing_timeout", "neighbor_timeout")
 
 
 class FormationControlAgent(Node):
-    def __init__(self, namespace: str | None = None) -> None:
-        super().__init__("formation_control_agent", namespace=namespace)
+    def __init__(self, namespace: str | None = None, **node_options) -> None:
+        super().__init__("formation_control_agent", namespace=namespace, **node_options)
         self.vehicle_id = vehicle_id_of(self)
         p = declare(self, PARAMS, live=LIVE)
         self.period = 1.0 / p["rate"]
@@ -51,6 +74,14 @@ class FormationControlAgent(Node):
         self._held = HeldBearings()  # bearings held between sensor samples: first-order hold (issue 13)
         self.state: VehicleState | None = None
         self.neighbors: NeighborTable | None = None
+        self.situation: LocalSituation | None = None
+        self.use_target_track = bool(p["target_velocity_from_track"])
+        self.target_cfg = TargetMotionConfig(
+            max_age=p["target_track_max_age"],
+            max_angle=math.radians(p["target_track_max_angle"]),
+            max_sigma=p["target_track_max_sigma"],
+            max_speed=p["target_max_speed"],
+        )
         self._accel = _AccelEstimator()
         self._why_not = ""
 
@@ -59,6 +90,8 @@ class FormationControlAgent(Node):
         self.create_subscription(BearingArray, names.BEARINGS, self._on_bearings, names.SENSOR_QOS)
         self.create_subscription(VehicleState, names.STATE, self._on_state, names.SENSOR_QOS)
         self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbors, names.SENSOR_QOS)
+        if self.use_target_track:
+            self.create_subscription(LocalSituation, names.LOCAL_SITUATION, self._on_situation, names.COMMAND_QOS)
         self.timer = self.create_timer(self.period, self._tick)
 
         on_set(
@@ -116,6 +149,29 @@ class FormationControlAgent(Node):
     def _on_neighbors(self, msg: NeighborTable) -> None:
         self.neighbors = msg
 
+    def _on_situation(self, msg: LocalSituation) -> None:
+        self.situation = msg
+
+    def _target_velocity(self, now: float, target: float | None, s: VehicleState) -> tuple[float, float] | None:
+        sit = self.situation
+        if not self.use_target_track or sit is None or target is None:
+            return None
+        lag = now - stamp_to_s(sit.header.stamp)  # the situation's own age adds to each track's
+        tracks = [
+            TrackView(
+                t.object_class,
+                t.position.x,
+                t.position.y,
+                t.velocity.x,
+                t.velocity.y,
+                t.covariance[10],
+                t.covariance[15],
+                t.age + max(0.0, lag),
+            )  # fmt: skip
+            for t in sit.tracks
+        ]
+        return target_velocity(tracks, (s.pose.position.x, s.pose.position.y), s.yaw, target, self.target_cfg)
+
     def _inputs(self, now: float) -> tuple[LawInput, object] | str:
         """The law's input and parameters now, or why there are none."""
         f, s = self.active, self.state
@@ -171,6 +227,7 @@ class FormationControlAgent(Node):
             bearings=np.array(values, dtype=float),
             bearing_ids=tuple(x.source_id for x in others),
             t=now,
+            target_velocity=self._target_velocity(now, target, s),
         )
         return inp, params
 
