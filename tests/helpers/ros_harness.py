@@ -246,6 +246,27 @@ class TestNode:
                 raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.02)
 
+    def spin_until_progressing(
+        self, cond: Callable[[], bool], progress: Callable[[], float], stall: float, cap: float, what: str
+    ) -> None:
+        """Spin until `cond`, as long as `progress()` (e.g. simulated time) keeps increasing.
+
+        Fails when `progress` has not increased for `stall` s of wall time (the run is stuck), or after `cap` s in
+        all (keep it below the test's own timeout). A lockstep run on a loaded machine is slow, not stuck: a fixed
+        wall bound for the whole run would fail it for the load, this fails it for not advancing."""
+        t0 = time.monotonic()
+        last, last_t = progress(), t0
+        while not cond():
+            now = time.monotonic()
+            p = progress()
+            if p > last:
+                last, last_t = p, now
+            if now - last_t > stall:
+                raise TimeoutError(f"{what}: no progress for {stall:g} s of wall time (stuck at {last:g})")
+            if now - t0 > cap:
+                raise TimeoutError(f"timed out after {cap:g} s waiting for {what} (progress {last:g})")
+            self.executor.spin_once(timeout_sec=0.02)
+
     def spin_for(self, seconds: float) -> None:
         """Process callbacks for a while (collecting, not waiting on a condition)."""
         deadline = time.monotonic() + seconds

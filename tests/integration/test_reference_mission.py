@@ -87,9 +87,13 @@ def test_reference_mission_covers_localizes_stays_safe_and_completes_despite_an_
         done = rm.mission_completed_at(rec)
         return team.proc.poll() is not None or (math.isfinite(done) and sim_t() >= done + AFTER_COMPLETION)
 
-    probe.spin_until(
-        finished, timeout=560.0, what=f"mission completion (or the end of the {scenario.duration:g} s run)"
-    )
+    # Lockstep: as fast as the machine allows (about 200 s of wall time on a quiet 2-core machine, 650 s at a
+    # real-time factor of 0.31 on a loaded one). Bounded by progress (simulated time must advance) and by the
+    # test's own time-out (pytest --timeout 900 s), not by a wall time that a load can exceed.
+    probe.spin_until_progressing(
+        finished, sim_t, stall=60.0, cap=840.0 - (time.monotonic() - wall0),
+        what=f"mission completion (or the end of the {scenario.duration:g} s run)",
+    )  # fmt: skip
     probe.spin_until(result_fut.done, 10.0, "the execute_mission result")
     result = result_fut.result().result
     wall = time.monotonic() - wall0
