@@ -98,13 +98,39 @@ def test_foxglove_server_answers_a_websocket_client(live_team, probe):
         else:
             raise TimeoutError(f"no Foxglove server on {url}")
         got: dict = {"channels": {}, "messages": {}, "time": 0}
+        wanted = ("/team/markers", "/tf")
+        subscribed: dict[int, str] = {}  # subscription id -> channel id
+        since: dict[str, float] = {}  # topic -> when it was last subscribed
+        loop = asyncio.get_running_loop()
+
+        async def subscribe() -> None:
+            # Subscribe to each wanted topic not yet received: once advertised, and again when the server answered
+            # "unknown channel" or sent nothing on it for 15 s. Seen once in CI (load 4): foxglove-sdk answered the
+            # subscription to a channel it had just advertised with "attempted to subscribe to unknown channel",
+            # and nothing came for 90 s; a user's Foxglove panel would stay empty the same way (docs/live_view.md).
+            subs = []
+            for topic in wanted:
+                ch = got["channels"].get(topic)
+                if ch is None or topic in got["messages"]:
+                    continue
+                stale = loop.time() - since.get(topic, -1e9) > 15.0
+                if ch["id"] in subscribed.values() and not stale:
+                    continue
+                sid = len(subscribed) + 1 + len(subs)
+                subs.append({"id": sid, "channelId": ch["id"]})
+                since[topic] = loop.time()
+            for sub in subs:
+                subscribed[sub["id"]] = sub["channelId"]
+            if subs:
+                await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
         async with ws:
-            deadline = asyncio.get_running_loop().time() + 90.0
-            subscribed: dict[int, str] = {}
-            while asyncio.get_running_loop().time() < deadline:
+            deadline = loop.time() + 90.0
+            while loop.time() < deadline:
                 try:
                     frame = await asyncio.wait_for(ws.recv(), 5.0)
                 except TimeoutError:
+                    await subscribe()
                     continue
                 if isinstance(frame, str):
                     msg = json.loads(frame)
@@ -113,24 +139,21 @@ def test_foxglove_server_answers_a_websocket_client(live_team, probe):
                     elif msg.get("op") == "advertise":
                         for ch in msg["channels"]:
                             got["channels"][ch["topic"]] = ch
-                        subs = []
-                        for topic in ("/team/markers", "/tf"):
-                            ch = got["channels"].get(topic)
-                            if ch and ch["id"] not in subscribed.values():
-                                sid = len(subscribed) + 1
-                                subscribed[sid] = ch["id"]
-                                subs.append({"id": sid, "channelId": ch["id"]})
-                        if subs:
-                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                        await subscribe()
+                    elif msg.get("op") == "status" and "unknown channel" in str(msg.get("message", "")):
+                        got.setdefault("status", []).append(msg["message"])
+                        since.clear()  # every wanted topic not yet received is subscribed again
+                        await subscribe()
                     continue
                 op = frame[0]
                 if op == 0x01:  # message data: subscription id, log time, CDR payload
                     sid, _t_ns = struct.unpack_from("<IQ", frame, 1)
-                    topic = {v: k for k, v in ((t, c["id"]) for t, c in got["channels"].items())}[subscribed[sid]]
-                    got["messages"].setdefault(topic, frame[13:])
+                    topic = {c["id"]: t for t, c in got["channels"].items()}.get(subscribed.get(sid))
+                    if topic is not None:
+                        got["messages"].setdefault(topic, frame[13:])
                 elif op == 0x02:  # time (the simulation's clock)
                     got["time"] = struct.unpack_from("<Q", frame, 1)[0]
-                if {"/team/markers", "/tf"} <= set(got["messages"]) and got["time"] > 0:
+                if set(wanted) <= set(got["messages"]) and got["time"] > 0:
                     break
         return got
 
@@ -141,7 +164,10 @@ def test_foxglove_server_answers_a_websocket_client(live_team, probe):
                            where=lambda m: any(k.ns == "vehicles" for k in m.markers))  # fmt: skip
     got = asyncio.run(session())
     missing = {"/team/markers", "/tf"} - set(got["messages"])
-    assert not missing, f"no message on {sorted(missing)} within 90 s; channels {sorted(got['channels'])}"
+    assert not missing, (
+        f"no message on {sorted(missing)} within 90 s; channels {sorted(got['channels'])}; "
+        f"server status {got.get('status', [])}"
+    )
     assert "info" in got, "no serverInfo"
     assert "time" in got["info"].get("capabilities", []), got["info"]
     for topic in ("/tf", "/team/markers", "/team/plan", "/uav1/state", "/uav2/state"):
