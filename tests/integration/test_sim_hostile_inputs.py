@@ -173,10 +173,19 @@ def test_lockstep_drops_a_dead_controller_within_the_bound_and_takes_it_back(lau
     detected = time.monotonic() - t_dead
     assert detected < 5.0, detected
     t0 = ticks[-1][0]
-    probe.spin_until(lambda: ticks[-1][0] > t0 + 5.0, 60.0, "5 s more of lockstep without mav2")
+    after = t_dead + detected + 0.5  # wall time from which every tick is one without mav2
+
+    def ticks_after() -> list:
+        return [tk for tk in ticks if tk[1] > after]
+
+    # With one member left the lockstep is fast (5 s simulated can pass in well under 0.5 s of wall time, as in
+    # the CI run of d35d068, which left no tick to measure): wait for 5 s more simulated and 50 ticks after `after`.
+    probe.spin_until(
+        lambda: ticks[-1][0] > t0 + 5.0 and len(ticks_after()) >= 50, 60.0, "5 s and 50 ticks of lockstep without mav2"
+    )
     # no tick after the drop waited anywhere near the bound
-    late = [(b[1] - a[1]) for a, b in zip(ticks, ticks[1:], strict=False) if a[1] > t_dead + detected + 0.5]
-    assert late and max(late) < 2.0, max(late)
+    late = [(b[1] - a[1]) for a, b in zip(ticks, ticks[1:], strict=False) if a[1] > after]
+    assert late and max(late) < 2.0, max(late) if late else "no tick after the drop"
     alive["mav2"] = True
     probe.spin_until(
         lambda: any("mav2 answers again" in st.message for d in diag for st in d.status), 15.0, "mav2 taken back"
