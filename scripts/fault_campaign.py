@@ -715,9 +715,11 @@ def hog_run(tmp: Path, rows: dict[str, Row], flight: str = "pair") -> None:
         rclpy.try_shutdown(context=ctx)
         for p in hogs:
             os.killpg(p.pid, signal.SIGKILL)
-        os.killpg(team.pid, signal.SIGTERM)
-        try:
+        try:  # the team may have ended by itself (the simulator's duration reached)
+            os.killpg(team.pid, signal.SIGTERM)
             team.wait(30)
+        except ProcessLookupError:
+            pass
         except subprocess.TimeoutExpired:
             os.killpg(team.pid, signal.SIGKILL)
 
