@@ -43,6 +43,7 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
+    from uav_sim_bridge.recording import sequence_gaps
     from uav_team_common import names
     from uav_team_msgs.msg import GuidanceCommand, TaskStatus
 
@@ -117,13 +118,11 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
 
         first: dict[str, object] = {}
         times = defaultdict(list)  # topic -> [(log_time, publish_time)]
-        seqs = defaultdict(list)
         n = 0
         for _, ch, msg, dec in reader.iter_decoded_messages():  # every message decodes
             n += 1
             first.setdefault(ch.topic, dec)
             times[ch.topic].append((msg.log_time, msg.publish_time))
-            seqs[ch.topic].append(msg.sequence)
         assert n == stats.message_count
 
     # --- values -----------------------------------------------------------------------
@@ -146,22 +145,27 @@ def test_mcap_of_a_run_opens_and_holds_every_topic(launcher, probe, tmp_path):
     assert len(times["/rosout"]) > 0
 
     # --- what was recorded, and what was lost (publisher sequence numbers) --------------
+    # publish_time is the publisher's source timestamp, not the receipt time (it was the receipt time,
+    # and every sequence number 0, while the recorder's callback did not take rclpy's MessageInfo).
+    assert any(pt < lt for ts in times.values() for lt, pt in ts), "publish_time equals log_time everywhere"
+    gaps = {g.topic: g for g in sequence_gaps(out)}
     single = {t for t in seen if len(probe.node.get_publishers_info_by_topic(t)) == 1}
-    rows, poor = [], []
-    for topic in sorted(seen):
-        s = seqs[topic]
-        line = f"{topic:32s} {counts[topic]:6d}"
-        if topic in single and s and min(s) > 0:
-            span = max(s) - min(s) + 1
-            lost = span - len(set(s))
-            line += f"  seq {min(s)}..{max(s)}  lost after first {lost} ({100.0 * lost / span:.1f} %)"
-            if span >= 20 and lost > 0.1 * span:
-                poor.append(topic)
-        rows.append(line)
+    unnumbered = sorted(t for t in single if gaps[t].reason == "no publication sequence numbers recorded")
+    assert not unnumbered, f"messages recorded without their publication sequence number on {unnumbered}"
+    rows = [
+        f"{g.topic:32s} {g.messages:6d} {'reliable   ' if g.reliable else 'best effort'} "
+        + (f"missing {g.missing} ({100.0 * g.missing / (g.messages + g.missing):.1f} %)" if g.checked else g.reason)
+        for g in gaps.values()
+    ]
     span_s = (stats.message_end_time - stats.message_start_time) * 1e-9
     print(f"\nrecorded {stats.message_count} messages on {len(channels)} topics over {span_s:.1f} s (log time)")
     print("\n".join(rows))
-    assert not poor, f"more than 10 % of the messages lost on {poor}:\n" + "\n".join(rows)
+    checked = [g for g in gaps.values() if g.checked]
+    assert len(checked) >= len(single) // 2, "\n".join(rows)
+    lost = {g.topic: g.missing for g in checked if g.reliable and g.missing}
+    assert not lost, f"messages of reliable topics lost by the recording: {lost}\n" + "\n".join(rows)
+    poor = [g.topic for g in checked if g.missing > 0.1 * (g.messages + g.missing) and g.messages >= 20]
+    assert not poor, f"more than 10 % of the messages of best-effort topics lost on {poor}:\n" + "\n".join(rows)
 
 
 def test_recorder_refuses_to_start_without_an_output(launcher):

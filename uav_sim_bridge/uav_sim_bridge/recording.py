@@ -430,19 +430,101 @@ def fresh_path(path: str | Path) -> Path:
         n += 1
 
 
+# --- what a recording lost ----------------------------------------------------------------
+@dataclass(frozen=True)
+class TopicGaps:
+    """Messages of one topic that a recording lacks, from the publishers' sequence numbers.
+
+    The recorder writes each message's publication sequence number (DDS counts the samples of one
+    writer 1, 2, 3, ...): a number skipped between two recorded messages of one writer is a message
+    the recording lost (for a best-effort topic the middleware may also have dropped it). A writer
+    started again (a process restarted) counts from 1 again: a restart, not a loss.
+    """
+
+    topic: str
+    reliable: bool  # every publisher offered reliable delivery
+    messages: int
+    missing: int  # sequence numbers skipped within one writer's run (0 when not checked)
+    restarts: int  # the sequence went back: a new writer (or a repeated latched sample)
+    checked: bool
+    reason: str  # why a topic could not be checked ("" when checked)
+
+
+def _publishers_in(qos_yaml: str) -> tuple[int, bool]:
+    rel = re.findall(r"^\s*reliability: (\d+)", qos_yaml, re.M)
+    return len(re.findall(r"^- history:", qos_yaml, re.M)), bool(rel) and all(r == "1" for r in rel)
+
+
+def sequence_gaps(path: str | Path) -> list[TopicGaps]:
+    """Per topic of the MCAP at `path` (complete or cut by a crash: read as a stream up to the cut).
+
+    A topic is checked when it had one publisher when recording started (its ``offered_qos_profiles``),
+    every message carries a sequence number (recordings before this check wrote 0) and the numbers do
+    not interleave (at most one restart per ten messages, or ten in all)."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    channels: dict[int, Channel] = {}
+    seqs: dict[int, list[int]] = {}
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Channel):
+                    channels.setdefault(rec.id, rec)
+                elif isinstance(rec, Message):
+                    seqs.setdefault(rec.channel_id, []).append(rec.sequence)
+        except Exception:  # noqa: BLE001 - a cut file ends inside a record: count what precedes the cut
+            pass
+    out = []
+    for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
+        q = seqs.get(cid, [])
+        pubs, reliable = _publishers_in(ch.metadata.get("offered_qos_profiles", ""))
+        missing = restarts = 0
+        for a, b in zip(q, q[1:], strict=False):
+            if b <= a:
+                restarts += 1
+            elif b > a + 1:
+                missing += b - a - 1
+        reason = ""
+        if not q:
+            reason = "no messages"
+        elif 0 in q:
+            reason = "no publication sequence numbers recorded"
+        elif pubs != 1:
+            reason = f"{pubs} publishers: their sequence numbers interleave"
+        elif restarts > max(10, len(q) // 10):
+            reason = f"{restarts} restarts in {len(q)} messages: several writers"
+        out.append(TopicGaps(ch.topic, reliable, len(q), 0 if reason else missing, restarts, not reason, reason))
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m uav_sim_bridge.recording recover BROKEN.mcap [OUT.mcap]`` (default: in place)."""
+    """``python -m uav_sim_bridge.recording recover BROKEN.mcap [OUT.mcap]`` (default: in place);
+    ``python -m uav_sim_bridge.recording gaps RUN.mcap`` (messages lost, per topic)."""
     import argparse
 
     ap = argparse.ArgumentParser(
         prog="python -m uav_sim_bridge.recording",
-        description="Make an MCAP cut off by a crash (kill -9) readable again.",
+        description="Make an MCAP cut off by a crash (kill -9) readable again; count what a recording lost.",
     )
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("recover", help="copy every complete chunk into a complete file")
     r.add_argument("src")
     r.add_argument("dst", nargs="?", help="output file (default: replace SRC)")
+    g = sub.add_parser("gaps", help="messages the recording lost, per topic, from the publishers' sequence numbers")
+    g.add_argument("src")
     a = ap.parse_args(argv)
+    if a.cmd == "gaps":
+        rows = sequence_gaps(a.src)
+        for t in rows:
+            kind = "reliable" if t.reliable else "best effort"
+            what = f"{t.missing} missing, {t.restarts} restarts" if t.checked else f"not checked: {t.reason}"
+            print(f"{t.topic}  [{kind}]  {t.messages} messages, {what}")
+        rel = sum(t.missing for t in rows if t.reliable)
+        be = sum(t.missing for t in rows if not t.reliable)
+        n = sum(1 for t in rows if t.checked)
+        print(f"{a.src}: {n} of {len(rows)} topics checked; missing: {rel} on reliable topics, {be} on best-effort")
+        return 0
     if is_complete(a.src) and not a.dst:
         print(f"{a.src}: complete (summary and footer present); nothing to do")
         return 0

@@ -136,7 +136,7 @@ class Guarded:
     raised as before.
     """
 
-    __slots__ = ("fn", "agent", "name", "ledger", "log", "fallback", "passthrough", "stopping")
+    __slots__ = ("fn", "agent", "name", "ledger", "log", "fallback", "passthrough", "stopping", "__signature__")
 
     def __init__(
         self,
@@ -153,6 +153,7 @@ class Guarded:
         self.fallback = fallback
         self.passthrough = passthrough
         self.stopping = stopping
+        self.__signature__ = signature_of(fn)  # rclpy passes MessageInfo to a callback whose signature takes it
 
     def _failed(self, exc: Exception, args: tuple):
         if self.stopping is not None and self.stopping():
@@ -182,8 +183,38 @@ class Guarded:
             return self._failed(exc, args)
 
 
+def signature_of(fn: Callable) -> inspect.Signature | None:
+    """`fn`'s signature for a wrapper to carry as ``__signature__`` (None if it has none).
+
+    rclpy decides from a subscription callback's signature whether to pass the MessageInfo (source
+    timestamp, publication sequence number) as a second argument: one that binds one argument gets the
+    message only. A wrapper taking ``*args`` would hide a wrapped ``(msg, info)`` callback's wish."""
+    try:
+        return inspect.signature(fn)
+    except (TypeError, ValueError):
+        return None
+
+
+def takes_message_info(fn: Callable) -> bool:
+    """rclpy's rule (Subscription.callback): True if `fn` cannot take one argument but can take two."""
+    sig = signature_of(fn)
+    if sig is None:
+        return False
+    try:
+        sig.bind(object())
+        return False
+    except TypeError:
+        pass
+    try:
+        sig.bind(object(), object())
+        return True
+    except TypeError:
+        return False
+
+
 class FanOut:
-    """One subscription's callback delivering each message to several agents' callbacks."""
+    """One subscription's callback delivering each message to several agents' callbacks (message only:
+    `Hosting.share_team_topics` leaves a subscription that takes the MessageInfo unshared)."""
 
     __slots__ = ("targets",)
 
@@ -313,7 +344,7 @@ class Hosting:
             (s.topic_name, s.msg_type, _qos_key(s.qos_profile), (n, s))
             for n in self.nodes
             for s in n.subscriptions
-            if not isinstance(s.callback, FanOut)
+            if not isinstance(s.callback, FanOut) and not takes_message_info(s.callback)
         ]
         for group in share_groups(subs):
             (_, keeper), rest = group[0], group[1:]

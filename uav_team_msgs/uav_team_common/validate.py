@@ -13,6 +13,7 @@ with a wide margin); a value outside them is not a vehicle's, it is an error.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence, Sized
@@ -442,6 +443,10 @@ class MessageGuard:
         self.deliver = deliver
         self.topic = topic
         self.rejections = rejections
+        try:  # rclpy passes the MessageInfo only to a callback whose signature takes it: keep the wrapped one's
+            self.__signature__ = inspect.signature(deliver)
+        except (TypeError, ValueError):
+            pass
 
     def __call__(self, msg, *rest):
         try:

@@ -21,6 +21,7 @@ from uav_sim_bridge.recording import (
     msg_dependencies,
     qos_profiles_yaml,
     request_policies,
+    sequence_gaps,
     split_type,
     starts_with_header,
 )
@@ -250,3 +251,33 @@ def test_writer_round_trip_with_the_mcap_reader() -> None:
     assert got[0] == ("/a", 0, 0, 0, 0.0) and ("/b", 3, 3, 0, -1.0) in got
     assert [g[4] for g in got if g[0] == "/a"] == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert w.counts == {"/a": 5, "/b": 1}
+
+
+def test_sequence_gaps_count_skipped_publication_numbers_per_writer(tmp_path: Path) -> None:
+    pytest.importorskip("mcap")
+    path = tmp_path / "gaps.mcap"
+    w = McapRunWriter(path)
+    one_reliable = qos_profiles_yaml([OfferedQoS(history="keep_last", depth=10)])
+    w.add_topic("/a", 0, one_reliable)  # one writer, two lost, then restarted (a process killed and started again)
+    w.add_topic("/b", 0, qos_profiles_yaml([OfferedQoS(reliability="best_effort")]))  # best effort, none lost
+    w.add_topic("/c", 0, qos_profiles_yaml([OfferedQoS(), OfferedQoS()]))  # two writers: cannot be checked
+    w.add_topic("/d", 0, one_reliable)  # written without sequence numbers
+    w.add_topic("/e", 0, one_reliable)  # no messages
+    for i, seq in enumerate([1, 2, 3, 6, 7, 1, 2, 4]):
+        w.write("/a", b"\0\1\0\0", log_time=i, publish_time=i, sequence=seq)
+    for seq in range(5, 30):
+        w.write("/b", b"", log_time=seq, publish_time=seq, sequence=seq)
+    for seq in (1, 7, 2, 8):
+        w.write("/c", b"", 1, 1, seq)
+    w.write("/d", b"", 1, 1, 0)
+    w.close()
+    got = {g.topic: g for g in sequence_gaps(path)}
+    assert (got["/a"].missing, got["/a"].restarts, got["/a"].reliable, got["/a"].checked) == (3, 1, True, True)
+    assert (got["/b"].missing, got["/b"].reliable, got["/b"].messages) == (0, False, 25)
+    assert not got["/c"].checked and "2 publishers" in got["/c"].reason and got["/c"].missing == 0
+    assert not got["/d"].checked and "sequence numbers" in got["/d"].reason
+    assert not got["/e"].checked and got["/e"].reason == "no messages"
+    # A file cut by a kill -9 (no summary, a partial last record) is read up to the cut.
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size - 40])
+    assert {g.topic for g in sequence_gaps(cut)} >= {"/a", "/b"}

@@ -15,6 +15,7 @@ from uav_team_common.executor import (
     callback_name,
     share_groups,
     short_repr,
+    takes_message_info,
 )
 
 
@@ -198,6 +199,58 @@ def test_hosting_contains_a_failing_subscription_and_reports_it(ros, kind):
     assert hosting.ledger.total("/uav1/bad_agent") >= 1
     ex.shutdown()
     for n in (bad, good, src):
+        n.destroy_node()
+
+
+def test_wrappers_keep_a_callbacks_wish_for_the_message_info():
+    import functools
+
+    from uav_team_common.validate import MessageGuard, Rejections
+
+    def with_info(topic, msg, info):
+        return info
+
+    def plain(msg):
+        return msg
+
+    ledger = CallbackLedger()
+    two = functools.partial(with_info, "/t")
+    assert takes_message_info(two) and not takes_message_info(plain) and not takes_message_info(lambda m, i=None: 0)
+    assert takes_message_info(Guarded(two, "a", "cb", ledger, print))
+    assert not takes_message_info(Guarded(plain, "a", "cb", ledger, print))
+    assert takes_message_info(MessageGuard(Guarded(two, "a", "cb", ledger, print), "/t", Rejections(None)))
+
+
+def test_hosted_and_guarded_subscription_gets_source_time_and_sequence_number(ros):
+    """The recorder's case: a raw subscription whose callback takes (data, info), behind the runtime's input
+    guard and the hosting's containment, still gets rclpy's MessageInfo (it got the message only)."""
+    rclpy, ctx = ros
+    from std_msgs.msg import Float64
+
+    from uav_team_common.executor import Hosting, make_executor
+    from uav_team_common.validate import guard_node
+
+    node = rclpy.create_node("recorder_like", namespace="/sim", context=ctx)
+    src = rclpy.create_node("source_info", context=ctx)
+    infos = []
+    node.create_subscription(Float64, "/sim/info_test", lambda data, info: infos.append(info), 10, raw=True)
+    node.create_subscription(Float64, "/sim/info_test2", lambda m, info: infos.append(info), 10)
+    guard_node(node)
+    Hosting([node], period=0.5)
+    pub = src.create_publisher(Float64, "/sim/info_test", 10)
+    pub2 = src.create_publisher(Float64, "/sim/info_test2", 10)
+    ex = make_executor("single", context=ctx)
+    for n in (node, src):
+        ex.add_node(n)
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and len(infos) < 6:
+        pub.publish(Float64(data=1.0))
+        pub2.publish(Float64(data=2.0))
+        ex.spin_once(timeout_sec=0.05)
+    assert len(infos) >= 6 and all(isinstance(i, dict) for i in infos), infos[:3]
+    assert all(i["source_timestamp"] > 0 and i["publication_sequence_number"] >= 1 for i in infos), infos[:3]
+    ex.shutdown()
+    for n in (node, src):
         n.destroy_node()
 
 

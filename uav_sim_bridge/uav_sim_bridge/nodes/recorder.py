@@ -300,7 +300,10 @@ class Recorder(Node):
         )
 
     # --- data --------------------------------------------------------------------------
-    def _on_message(self, rec: _Topic, data: bytes, info: dict | None = None) -> None:
+    def _on_message(self, rec: _Topic, data: bytes, info: dict) -> None:
+        """``info`` (rclpy's MessageInfo) is passed because the signature takes two arguments and no default:
+        with ``info=None`` rclpy delivers the message only, and every message was written with its receipt
+        time as publish_time and sequence 0."""
         if self.writer.closed:
             return
         now = time.time_ns()  # wall clock, also under use_sim_time (rosbag2 without --use-sim-time)
