@@ -63,18 +63,29 @@ of that; the tests and ``scripts/experiments/avoidance.py`` measure the rest
 jittered starts).
 
 Rows with NaN are ignored.  Pure numpy: no rclpy, no global state, no I/O.
+
+:class:`PredictiveFilter` is this filter behind the safety-filter protocol
+(avoidance/base.py, registered as ``"predictive"``): every neighbour and
+obstacle is a threat, a neighbour at ``safety_radius`` with its reported (else
+estimated) turn rate, an obstacle at its radius + ``obstacle_clearance`` with
+turn rate 0.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .base import FilterInput, FilterOutput
+
 __all__ = [
     "PredictiveConfig",
+    "PredictiveFilter",
     "Intervention",
     "InterventionCounter",
     "TurnRateEstimator",
@@ -369,3 +380,60 @@ class TurnRateEstimator:
         """Drop every object not in `keep` (bounded memory)."""
         for k in [k for k in self._last if k not in keep]:
             del self._last[k]
+
+
+class PredictiveFilter:
+    """:func:`filter_turn_rate` as a :class:`~uav_level2_formation.avoidance.base.SafetyFilter`.
+
+    The threats are the neighbours, then the obstacles (rows in that order);
+    the :class:`PredictiveConfig` comes from the agent parameters named in
+    ``parameters`` (``turn_delay`` / ``turn_tau`` are ``delay`` / ``tau``;
+    a missing one keeps the default).
+    """
+
+    name = "predictive"
+    #: agent parameter -> PredictiveConfig field
+    CONFIG_FIELDS: Mapping[str, str] = {
+        "horizon": "horizon",
+        "margin": "margin",
+        "turn_delay": "delay",
+        "turn_tau": "tau",
+        "n_candidates": "n_candidates",
+        "right_bias": "right_bias",
+    }
+    parameters: tuple[str, ...] = tuple(CONFIG_FIELDS)
+
+    def __init__(self) -> None:
+        self._key: tuple[Any, ...] | None = None
+        self._config = PredictiveConfig()
+
+    def config(self, params: Mapping[str, Any]) -> PredictiveConfig:
+        """The (validated) prediction parameters of ``params``; rebuilt only when they change."""
+        key = tuple(params.get(k) for k in self.CONFIG_FIELDS)
+        if key != self._key:
+            given = {f: params[k] for k, f in self.CONFIG_FIELDS.items() if k in params}
+            self._config, self._key = PredictiveConfig(**given).validate(), key
+        return self._config
+
+    def filter(self, inp: FilterInput) -> FilterOutput:
+        n, k = len(inp.neighbor_ids), len(inp.obstacle_ids)
+        omega, why = filter_turn_rate(
+            inp.position,
+            inp.velocity,
+            inp.turn_rate,
+            inp.omega_cmd,
+            inp.omega_max,
+            np.vstack([inp.neighbor_positions, inp.obstacle_positions]),
+            np.vstack([inp.neighbor_velocities, inp.obstacle_velocities]),
+            np.concatenate([inp.neighbor_turn_rates, np.zeros(k)]),
+            np.concatenate([np.full(n, inp.safety_radius), inp.obstacle_radii + inp.obstacle_clearance]),
+            self.config(inp.params),
+        )
+        if why is None:
+            return FilterOutput(inp.omega_cmd)
+        ids = inp.neighbor_ids + inp.obstacle_ids
+        reason = (
+            f"{why.reason}: {ids[why.threat_index]} at {why.distance:.1f} m; formation command's clearance "
+            f"{why.nominal_clearance:+.1f} m in {why.nominal_time:.1f} s, the safe command's {why.clearance:+.1f} m"
+        )
+        return FilterOutput(float(omega), True, reason, why)

@@ -55,6 +55,10 @@ reports separation minima).
 
 Neighbour rows containing NaN (stale / unknown) are ignored.  Pure numpy:
 no rclpy, no global state, no I/O.
+
+:class:`BlendFilter` is this filter behind the safety-filter protocol
+(avoidance/base.py, registered as ``"blend"``): the neighbours only (it does
+not see obstacles), with the agent's ``lookahead``.
 """
 
 from __future__ import annotations
@@ -67,7 +71,9 @@ from numpy.typing import ArrayLike
 
 from uav_team_common.geometry import wrap_pi_f as _wrap_pi
 
-__all__ = ["SeparationIntervention", "filter_heading_rate"]
+from .base import FilterInput, FilterOutput
+
+__all__ = ["BlendFilter", "SeparationIntervention", "filter_heading_rate"]
 
 REASON_INSIDE: str = "inside_safety_radius"
 REASON_PREDICTED: str = "predicted_conflict"
@@ -215,6 +221,38 @@ def filter_heading_rate(
         omega_safe=float(omega_safe),
         reason=reason,
     )
+
+
+class BlendFilter:
+    """:func:`filter_heading_rate` as a :class:`~uav_level2_formation.avoidance.base.SafetyFilter`.
+
+    Neighbours only (obstacles are not its business); ``lookahead`` from the
+    agent parameters (a missing one: the function's default).
+    """
+
+    name = "blend"
+    parameters: tuple[str, ...] = ("lookahead",)
+
+    def filter(self, inp: FilterInput) -> FilterOutput:
+        kwargs = {"lookahead": float(inp.params["lookahead"])} if "lookahead" in inp.params else {}
+        omega, why = filter_heading_rate(
+            inp.position,
+            inp.velocity,
+            inp.yaw,
+            inp.omega_cmd,
+            inp.neighbor_positions,
+            inp.neighbor_velocities,
+            inp.safety_radius,
+            inp.omega_max,
+            **kwargs,
+        )
+        if why is None:
+            return FilterOutput(inp.omega_cmd)
+        reason = (
+            f"{why.reason}: {inp.neighbor_ids[why.neighbor_index]} at {why.distance:.1f} m, "
+            f"predicted miss {why.miss_distance:.1f} m in {max(why.time_to_cpa, 0.0):.1f} s"
+        )
+        return FilterOutput(float(omega), True, reason, why)
 
 
 def _as3(a: np.ndarray) -> np.ndarray:

@@ -14,35 +14,54 @@ Publishes   guidance/command (GuidanceCommand): the formation command unchanged
             while the predicted airspace is clear, else the safe command
             (modified=true, reason says who and why)
 
-Filter (`method`): "predictive" (default, avoidance/predictive.py): the
-constant turn rate closest to the formation's that keeps every vehicle
-`safety_radius` + `margin` away over `horizon`, predicting the own turn with
-the vehicle's delay and lag and every other object at its current speed and
-turn rate (as the team mates report it -- their coordinated-turn rate
--g tan(bank) / V --, else estimated here from successive velocities; the own
-one from the own attitude); "blend"
-(avoidance/separation.py): the straight-line closest-approach blend, kept for
-comparison. Heading-rate commands only; other modes are forwarded, with a
-warning.
+Filter (`method`): any name of the safety-filter registry
+(avoidance/base.py: `available_filters()`, `get_filter(name)`; a new filter
+is one module plus its registration line there, or `register_filter` at run
+time). The agent gathers one `FilterInput` per command -- own state and turn
+rate (the own attitude's coordinated-turn rate, else estimated from
+successive velocities), the command, the other vehicles with their turn rates
+(as the team mates report them -- their coordinated-turn rate
+-g tan(bank) / V --, else estimated here from successive velocities), the
+obstacle tracks, the turn-rate limit, `safety_radius`, `obstacle_clearance`
+and its parameters -- and publishes what the filter returns; every
+intervention is counted (`interventions`) and logged. Registered today:
+
+* "predictive" (default, avoidance/predictive.py, `PredictiveFilter`): the
+  constant turn rate closest to the formation's that keeps every vehicle
+  `safety_radius` + `margin` away (every obstacle its radius +
+  `obstacle_clearance` + `margin`) over `horizon`, predicting the own turn
+  with the vehicle's delay and lag and every other object at its current
+  speed and turn rate;
+* "blend" (avoidance/separation.py, `BlendFilter`): the straight-line
+  closest-approach blend over `lookahead`, other vehicles only, kept for
+  comparison.
+
+A `method` that is not registered is refused at start with the list of the
+registered names. Heading-rate commands only; other modes are forwarded, with
+a warning.
 """
 
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from rclpy.node import Node
 
 from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_turn_rate, state_velocity
 from uav_level2_formation import names
-from uav_level2_formation.avoidance.predictive import PredictiveConfig, TurnRateEstimator, filter_turn_rate
-from uav_level2_formation.avoidance.separation import filter_heading_rate
+from uav_level2_formation.avoidance.base import FilterInput, available_filters, get_filter
+from uav_level2_formation.avoidance.predictive import PredictiveConfig, TurnRateEstimator
 from uav_team_common.params import Param, declare, on_set
 from uav_team_common.runtime import run_agent, vehicle_id_of
 from uav_team_msgs.msg import Detection, DetectionArray, GuidanceCommand, LocalSituation, NeighborTable, VehicleState
 
 G = 9.80665
-METHODS = ("predictive", "blend")
+#: The registered safety filters when the module was imported (``method``'s values; the agent checks the
+#: registry itself at start, so a filter registered later is accepted too).
+METHODS = available_filters()
 _P = PredictiveConfig()
 OBSTACLE_CLASSES = (Detection.CLASS_OBSTACLE, Detection.CLASS_UNKNOWN)
 
@@ -72,9 +91,14 @@ PARAMS = (
 LIVE = ("safety_radius", "lookahead", "detection_timeout", "neighbor_timeout", "obstacle_clearance")
 
 
+def _show(value: Any, unit: str) -> str:
+    text = f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
+    return text + (f" {unit}" if unit else "")
+
+
 class ObstacleAvoidanceAgent(Node):
-    def __init__(self, namespace: str | None = None) -> None:
-        super().__init__("obstacle_avoidance_agent", namespace=namespace)
+    def __init__(self, namespace: str | None = None, **node_options) -> None:
+        super().__init__("obstacle_avoidance_agent", namespace=namespace, **node_options)
         self.vehicle_id = vehicle_id_of(self)
         p = declare(self, PARAMS, live=LIVE)
         self.safety_radius = p["safety_radius"]
@@ -83,8 +107,21 @@ class ObstacleAvoidanceAgent(Node):
         self.detection_timeout = p["detection_timeout"]
         self.neighbor_timeout = p["neighbor_timeout"]
         self.method = p["method"]
-        if self.method not in METHODS:
-            raise ValueError(f"parameter 'method': expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.method not in available_filters():
+            raise ValueError(
+                f"parameter 'method': expected one of {', '.join(available_filters())}, got {self.method!r}"
+            )
+        self.safety_filter = get_filter(self.method)
+        declared = {q.name: q for q in PARAMS}
+        unknown = [k for k in self.safety_filter.parameters if k not in declared]
+        if unknown:
+            raise ValueError(
+                f"safety filter {self.method!r} reads parameter(s) {', '.join(unknown)}, which "
+                f"obstacle_avoidance_agent does not declare (add them to its PARAMS)"
+            )
+        #: the parameters as they are now (live ones updated by `ros2 param set`): FilterInput.params
+        self.params: MappingProxyType[str, Any] = MappingProxyType(dict(p))
+        # The predictive parameters are checked whatever the method (as they always were).
         if p["n_candidates"] % 2 == 0:
             raise ValueError(f"parameter 'n_candidates': expected an odd number, got {p['n_candidates']}")
         self.config = PredictiveConfig(
@@ -97,17 +134,7 @@ class ObstacleAvoidanceAgent(Node):
         ).validate()
         self.obstacle_clearance = p["obstacle_clearance"]
 
-        on_set(
-            self,
-            PARAMS,
-            {
-                "safety_radius": lambda v: setattr(self, "safety_radius", v),
-                "lookahead": lambda v: setattr(self, "lookahead", v),
-                "detection_timeout": lambda v: setattr(self, "detection_timeout", v),
-                "neighbor_timeout": lambda v: setattr(self, "neighbor_timeout", v),
-                "obstacle_clearance": lambda v: setattr(self, "obstacle_clearance", v),
-            },
-        )
+        on_set(self, PARAMS, {name: self._setter(name) for name in LIVE})
         self.rates = TurnRateEstimator()
         self.situation: LocalSituation | None = None
         self.reported: dict[str, float] = {}
@@ -122,15 +149,20 @@ class ObstacleAvoidanceAgent(Node):
         self.create_subscription(DetectionArray, names.DETECTIONS, self._on_detections, names.SENSOR_QOS)
         self.create_subscription(NeighborTable, names.COMM_NEIGHBORS, self._on_neighbor_table, names.SENSOR_QOS)
         self.create_subscription(LocalSituation, names.LOCAL_SITUATION, self._on_situation, names.COMMAND_QOS)
+        own = ", ".join(f"{k} {_show(p[k], declared[k].unit)}" for k in self.safety_filter.parameters)
         self.get_logger().info(
             f"{self.method} separation filter: safety radius {self.safety_radius:g} m, obstacles at their radius "
-            f"+ {self.obstacle_clearance:g} m"
-            + (
-                f", horizon {self.config.horizon:g} s, margin {self.config.margin:g} m"
-                if self.method == "predictive"
-                else ""
-            )
+            f"+ {self.obstacle_clearance:g} m" + (f"; {own}" if own else "")
         )
+
+    def _setter(self, name: str):
+        """The handler of live parameter `name`: the attribute and FilterInput.params."""
+
+        def apply(value: Any) -> None:
+            setattr(self, name, value)
+            self.params = MappingProxyType({**self.params, name: value})
+
+        return apply
 
     def _on_state(self, msg: VehicleState) -> None:
         if state_is_finite(msg):
@@ -235,61 +267,46 @@ class ObstacleAvoidanceAgent(Node):
             s = self.state
             now = self.get_clock().now().nanoseconds * 1e-9
             pos, vel, ids, keys = self._neighbors(now)
+            opos, ovel, orad, oids = self._obstacles(now)
             speed = s.airspeed if math.isfinite(s.airspeed) else s.groundspeed
-            omega_max = G * self.tan_bank / max(speed, 1.0)
-            if self.method == "predictive":
-                opos, ovel, orad, oids = self._obstacles(now)
-                omega, why = filter_turn_rate(
-                    state_position(s),
-                    state_velocity(s),
-                    self._own_turn_rate(s),
-                    cmd.heading_rate,
-                    omega_max,
-                    np.vstack([pos, opos]),
-                    np.vstack([vel, ovel]),
-                    np.array([self.reported.get(k, self.rates.rate(k)) for k in keys] + [0.0] * len(oids)),
-                    np.concatenate([np.full(len(ids), self.safety_radius), orad + self.obstacle_clearance]),
-                    self.config,
+            res = self.safety_filter.filter(
+                FilterInput(
+                    position=state_position(s),
+                    velocity=state_velocity(s),
+                    yaw=s.yaw,
+                    speed=speed,
+                    turn_rate=self._own_turn_rate(s),
+                    omega_cmd=cmd.heading_rate,
+                    omega_max=G * self.tan_bank / max(speed, 1.0),
+                    neighbor_ids=tuple(ids),
+                    neighbor_positions=pos,
+                    neighbor_velocities=vel,
+                    neighbor_turn_rates=np.array([self.reported.get(k, self.rates.rate(k)) for k in keys]),
+                    obstacle_ids=tuple(oids),
+                    obstacle_positions=opos,
+                    obstacle_velocities=ovel,
+                    obstacle_radii=orad,
+                    safety_radius=self.safety_radius,
+                    obstacle_clearance=self.obstacle_clearance,
+                    params=self.params,
+                    t=now,
                 )
-                ids = ids + oids
-            else:
-                omega, why = filter_heading_rate(
-                    state_position(s),
-                    state_velocity(s),
-                    s.yaw,
-                    cmd.heading_rate,
-                    pos,
-                    vel,
-                    self.safety_radius,
-                    omega_max,
-                    lookahead=self.lookahead,
-                )
-            if why is not None:
+            )
+            if res.intervened:
                 self.interventions += 1
+                omega = res.heading_rate
                 out = GuidanceCommand()
                 out.header, out.vehicle_id, out.mode = cmd.header, cmd.vehicle_id, cmd.mode
                 out.acceleration, out.velocity, out.heading = cmd.acceleration, cmd.velocity, cmd.heading
                 out.altitude, out.airspeed, out.law = cmd.altitude, cmd.airspeed, cmd.law
                 out.heading_rate = float(omega)
                 out.modified = True
-                out.reason = self._reason(why, ids)
+                out.reason = res.reason
                 self.get_logger().info(
                     f"intervention #{self.interventions}: {out.reason}; omega {cmd.heading_rate:+.3f} -> {omega:+.3f} rad/s",
                     throttle_duration_sec=1.0,
                 )
         self.pub.publish(out)
-
-    @staticmethod
-    def _reason(why, ids: list[str]) -> str:
-        if hasattr(why, "neighbor_index"):  # the blend
-            return (
-                f"{why.reason}: {ids[why.neighbor_index]} at {why.distance:.1f} m, "
-                f"predicted miss {why.miss_distance:.1f} m in {max(why.time_to_cpa, 0.0):.1f} s"
-            )
-        return (
-            f"{why.reason}: {ids[why.threat_index]} at {why.distance:.1f} m; formation command's clearance "
-            f"{why.nominal_clearance:+.1f} m in {why.nominal_time:.1f} s, the safe command's {why.clearance:+.1f} m"
-        )
 
 
 def main(args=None) -> int:
