@@ -77,7 +77,10 @@ Commands (COMMAND_LONG; COMMAND_INT too) - each answered by one COMMAND_ACK
 ---------------------------------------------------------------------------
 Results follow ArduPilot and the MAV_RESULT definitions: ACCEPTED; FAILED = valid
 command refused in the current state (ArduPilot's answer for a failed arming
-check, mode change or takeoff); DENIED = bad parameters; UNSUPPORTED = unknown
+check, mode change or takeoff); DENIED = bad parameters - non-finite ones, and
+(unlike ArduPilot without a fence) a target point farther than 100 km from the map
+origin or outside [-1000, 30000] m AMSL, or a speed above 150 m/s
+(:mod:`uav_sim_bridge.mavlink_validation`'s physical limits); UNSUPPORTED = unknown
 command. A refusal is also explained in a STATUSTEXT (severity WARNING) and in
 :attr:`EndpointStats.last_rejection`.
 
@@ -156,14 +159,16 @@ with the velocity as feed-forward; yaw (rad, NED heading) and yaw_rate (rad/s,
 NED sense) are used unless their ignore bits are set. They act only in GUIDED,
 armed, and - for a multirotor - in the air or during a takeoff (ArduCopter stays
 on the ground until a takeoff); otherwise they are ignored
-(``stats.setpoints_ignored``). An unusable one (other frame, NaN, |v| > 1000
+(``stats.setpoints_ignored``). An unusable one (other frame, NaN, |v| > 150
 m/s, FORCE_SET with acceleration, acceleration only - not emulated - or
 everything ignored) makes the vehicle stop and hold where it is, as ArduCopter's
-``mode_guided.init(true)`` does (``stats.setpoints_rejected``). Velocity targets
-expire: after ``guided_timeout`` s (GUID_TIMEOUT, 3 s) without a new setpoint a
-``velocity`` intent becomes ``hold`` here and a position target loses its
-velocity feed-forward. A plane accepts the same setpoints in GUIDED (an extension:
-ArduPlane takes only altitude changes from them and positions from DO_REPOSITION).
+``mode_guided.init(true)`` does (``stats.setpoints_rejected``); so does a
+position beyond the commands' physical limits (above) or a yaw rate above 50
+rad/s. Velocity targets expire: after ``guided_timeout`` s (GUID_TIMEOUT, 3 s)
+without a new setpoint a ``velocity`` intent becomes ``hold`` here and a
+position target loses its velocity feed-forward. A plane accepts the same
+setpoints in GUIDED (an extension: ArduPlane takes only altitude changes from
+them and positions from DO_REPOSITION).
 
 Other messages: PARAM_REQUEST_LIST / _READ answer a few read-only parameters
 (SYSID_THISMAV; copter RTL_ALT cm, GUID_TIMEOUT s; plane ALT_HOLD_RTL cm, TKOFF_ALT
@@ -240,6 +245,7 @@ from uav_sim_bridge.mavlink_signing import (
     configure_outgoing,
     refresh_timestamp,
 )
+from uav_sim_bridge.mavlink_validation import MAX_ALT, MAX_ORIGIN_DISTANCE, MAX_RATE, MAX_SPEED, MIN_ALT
 from uav_sim_bridge.models.types import AircraftState
 
 __all__ = [
@@ -1037,10 +1043,13 @@ class MavlinkVehicleEndpoint:
             if offset:
                 assert st is not None
                 target = target + st.position
+            why = self._target_problem(target)
+            if why:
+                return self._stop(f"position setpoint {why}")
         velocity = None
         if not vel_ign:
             v = np.array([m.vx, m.vy, m.vz], dtype=float)
-            if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 1000.0):
+            if not np.all(np.isfinite(v)) or float(np.linalg.norm(v)) > MAX_SPEED:
                 return self._stop("velocity setpoint is not sane")
             if body:
                 v[:2] = _rotate_heading(v[:2], psi)
@@ -1050,6 +1059,8 @@ class MavlinkVehicleEndpoint:
             yaw = frames.heading_ned_to_yaw_enu(m.yaw + (psi if frame == mavlink.MAV_FRAME_BODY_OFFSET_NED else 0.0))
         yaw_rate = None
         if not mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE and math.isfinite(m.yaw_rate):
+            if abs(m.yaw_rate) > MAX_RATE:
+                return self._stop("yaw rate setpoint is not sane")
             yaw_rate = -float(m.yaw_rate)
         self._apply_setpoint(target, velocity, pos_ign and vel_ign and not acc_ign, yaw, yaw_rate)
 
@@ -1074,7 +1085,7 @@ class MavlinkVehicleEndpoint:
         velocity = None
         if not vel_ign:
             v = np.array([m.vx, m.vy, m.vz], dtype=float)
-            if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 1000.0):
+            if not np.all(np.isfinite(v)) or float(np.linalg.norm(v)) > MAX_SPEED:
                 return self._stop("velocity setpoint is not sane")
             velocity = frames.ned_to_enu(v)
         yaw = None
@@ -1082,6 +1093,8 @@ class MavlinkVehicleEndpoint:
             yaw = frames.heading_ned_to_yaw_enu(m.yaw)
         yaw_rate = None
         if not mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE and math.isfinite(m.yaw_rate):
+            if abs(m.yaw_rate) > MAX_RATE:
+                return self._stop("yaw rate setpoint is not sane")
             yaw_rate = -float(m.yaw_rate)
         self._apply_setpoint(target, velocity, pos_ign and vel_ign and not acc_ign, yaw, yaw_rate)
 
@@ -1202,8 +1215,9 @@ class MavlinkVehicleEndpoint:
         if st is None or self._home_enu is None:
             raise _Rejected(FAILED, "Takeoff: need position estimate")
         if not self._multirotor:
-            self._enter_mode("TAKEOFF")
             z = self._home_enu[2] + (alt if alt > 0.0 else self._takeoff_alt)
+            self._check_target(np.array([st.position[0], st.position[1], z]), "Takeoff")
+            self._enter_mode("TAKEOFF")
             self._set_intent(TAKEOFF, target=np.array([st.position[0], st.position[1], z]), altitude=z)
             return ACCEPTED
         allowed = {"GUIDED", "LOITER", "POSHOLD"} | ({"ALT_HOLD"} if cmd.params[2] != 0.0 else set())
@@ -1214,6 +1228,7 @@ class MavlinkVehicleEndpoint:
         z = float(self._home_enu[2] + alt)
         if z <= st.position[2]:
             raise _Rejected(FAILED, "Takeoff: altitude is not above the vehicle")
+        self._check_target(np.array([st.position[0], st.position[1], z]), "Takeoff")
         self._set_intent(TAKEOFF, target=np.array([st.position[0], st.position[1], z]), altitude=z)
         return ACCEPTED
 
@@ -1236,12 +1251,16 @@ class MavlinkVehicleEndpoint:
         return ACCEPTED
 
     def _cmd_set_mode(self, cmd: _Command) -> int:
+        if not _finite(cmd.params[0], cmd.params[1]):
+            raise _Rejected(DENIED, "DO_SET_MODE: base mode or mode number is not finite")
         return self._set_mode_common(int(cmd.params[0]), int(cmd.params[1]))
 
     def _cmd_change_speed(self, cmd: _Command) -> int:
         kind, speed = cmd.params[0], cmd.params[1]
         if kind not in (0.0, 1.0) or not (math.isfinite(speed) and speed > 0.0):
             raise _Rejected(DENIED, "DO_CHANGE_SPEED: only air/ground speed > 0 m/s")
+        if speed > MAX_SPEED:
+            raise _Rejected(DENIED, f"DO_CHANGE_SPEED: {speed:.6g} m/s is above {MAX_SPEED:g} m/s")
         allowed = _GUIDED_MODES if self._multirotor else _GUIDED_MODES | {"AUTO"}
         if self._mode not in allowed:
             raise _Rejected(FAILED, f"DO_CHANGE_SPEED: not in {self._mode}")
@@ -1265,6 +1284,8 @@ class MavlinkVehicleEndpoint:
         alt = float(cmd.z)
         if not _finite(lat, lon, alt):
             raise _Rejected(DENIED, "DO_REPOSITION: location is not finite")
+        if math.isfinite(cmd.params[0]) and cmd.params[0] > MAX_SPEED:
+            raise _Rejected(DENIED, f"DO_REPOSITION: speed {cmd.params[0]:.6g} m/s is above {MAX_SPEED:g} m/s")
         here = self._geodetic()
         if lat == 0.0 and lon == 0.0:
             lat, lon = here[0], here[1]
@@ -1301,7 +1322,7 @@ class MavlinkVehicleEndpoint:
         return ACCEPTED
 
     def _cmd_set_message_interval(self, cmd: _Command) -> int:
-        msg_id, interval_us = int(cmd.params[0]), cmd.params[1]
+        msg_id, interval_us = int(cmd.params[0]) if _finite(cmd.params[0]) else -1, cmd.params[1]
         name = _MSG_NAME.get(msg_id)
         if name is None or name in ("AUTOPILOT_VERSION",):
             raise _Rejected(FAILED, f"SET_MESSAGE_INTERVAL: message {msg_id} is not produced")
@@ -1322,7 +1343,7 @@ class MavlinkVehicleEndpoint:
         return ACCEPTED
 
     def _cmd_get_message_interval(self, cmd: _Command) -> int:
-        msg_id = int(cmd.params[0])
+        msg_id = int(cmd.params[0]) if _finite(cmd.params[0]) else -1
         if msg_id not in _MSG_NAME or not (0 <= msg_id < 65536):
             self._replies.append(self._mav.message_interval_encode(max(0, min(msg_id, 65535)), 0))
             raise _Rejected(FAILED, f"GET_MESSAGE_INTERVAL: message {msg_id} is not produced")
@@ -1555,14 +1576,33 @@ class MavlinkVehicleEndpoint:
         if not _finite(lat, lon, alt) or abs(lat) > 90.0 or abs(lon) > 180.0:
             raise _Rejected(DENIED, "location out of range")
         if ref == "msl":
-            return frames.geodetic_to_enu(lat, lon, alt, self._origin)
-        if ref == "home":
+            enu = frames.geodetic_to_enu(lat, lon, alt, self._origin)
+        elif ref == "home":
             if self._home_geo is None:
                 raise _Rejected(FAILED, "no home position yet")
-            return frames.geodetic_to_enu(lat, lon, self._home_geo[2] + alt, self._origin)
-        enu = frames.geodetic_to_enu(lat, lon, self._origin[2], self._origin)
-        enu[2] = self._ground_z + alt
+            enu = frames.geodetic_to_enu(lat, lon, self._home_geo[2] + alt, self._origin)
+        else:
+            enu = frames.geodetic_to_enu(lat, lon, self._origin[2], self._origin)
+            enu[2] = self._ground_z + alt
+        self._check_target(enu, "location")
         return enu
+
+    def _target_problem(self, enu: np.ndarray) -> str:
+        """'' if an ENU point is one to fly to: within MAX_ORIGIN_DISTANCE of the map origin, at a height in
+        [MIN_ALT, MAX_ALT] m (mavlink_validation's physical limits: beyond them a unit error or a lie)."""
+        x, y, z = (float(v) for v in enu)
+        if not _finite(x, y, z):
+            return f"({x}, {y}, {z}) is not finite"
+        if math.hypot(x, y) > MAX_ORIGIN_DISTANCE:
+            return f"({x:.6g}, {y:.6g}) m is farther than {MAX_ORIGIN_DISTANCE / 1000.0:g} km from the map origin"
+        if not MIN_ALT <= z + self._origin[2] <= MAX_ALT:
+            return f"height {z + self._origin[2]:.6g} m is outside [{MIN_ALT:g}, {MAX_ALT:g}] m"
+        return ""
+
+    def _check_target(self, enu: np.ndarray, what: str) -> None:
+        why = self._target_problem(enu)
+        if why:
+            raise _Rejected(DENIED, f"{what}: {why}")
 
     def _params(self) -> list[tuple[str, float]]:
         params = [("SYSID_THISMAV", float(self._sysid))]

@@ -40,3 +40,22 @@ def test_dropped_for_good_reads_the_planners_revision_reasons():
     assert dropped_for_good([*reasons, "engine_out uav1", "engine_out retracted uav1"], ids, {"uav2"}) == []
     assert dropped_for_good(["gps_loss uav3", "fault cleared uav3 (for 10 s)"], ids, set()) == []
     assert dropped_for_good(["gps_loss uav3", "gps_loss cleared uav3", "comm_loss uav3"], ids, set()) == ["uav3"]
+
+
+def test_canary_losses_tell_the_last_chunk_and_a_dead_recorder_from_a_loss():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from fault_campaign import canary_losses
+
+    s = 1_000_000_000
+    sent = [(n, n * s // 10) for n in range(1, 101)]  # 10 Hz, message n at n / 10 s
+    kill = 60 * s // 10 + s // 20  # the recorder killed at 6.05 s (after message 60)
+    recorded = set(range(3, 51)) | set(range(71, 101))  # 1-2 before it subscribed; 51-60 unflushed; 61-70 down
+    got = canary_losses(sent, recorded - {20}, [kill], allowance=3.0)
+    assert (got["before"], got["last_chunk"], got["down"], got["lost"]) == (2, 10, 10, 1)
+    assert got["lost_numbers"] == [20] and abs(got["last_chunk_s"] - 0.95) < 1e-9
+    # More than the allowance before the kill is not the last chunk: lost.
+    got = canary_losses(sent, set(range(3, 31)) | set(range(71, 101)), [kill], allowance=3.0)
+    assert (got["last_chunk"], got["lost"], got["down"]) == (30, 0, 10)
+    got = canary_losses(sent, set(range(3, 31)) | set(range(71, 101)), [kill], allowance=1.0)
+    assert got["lost"] == 20 and got["last_chunk"] == 10
+    assert canary_losses(sent, set(), [])["lost"] == 100  # nothing recorded at all

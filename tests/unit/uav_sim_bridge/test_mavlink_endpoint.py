@@ -609,6 +609,70 @@ def test_garbage_is_counted_and_never_breaks_the_link(links):
     assert link.ep.stats().handler_errors == 0 and link.ep.stats().messages_in["COMMAND_LONG"] == 2
 
 
+def test_absurd_targets_speeds_and_non_finite_integer_params_are_refused(links):
+    """Found by scripts/fault_campaign.py (issue 12): finite but absurd targets and speeds (takeoff to 1e30 m,
+    DO_REPOSITION 10,000 km away, DO_CHANGE_SPEED 1e9 m/s, a setpoint 1e30 m away) became the intent the
+    simulator flies, and NaN / inf where a command takes an integer raised inside the handler."""
+    link = links("multirotor", initial_mode="GUIDED", initial_armed=True)
+    link.ep.update_state(make_state((0.0, 0.0, 0.0)))
+    link.connect()
+    ep, nan, inf = link.ep, math.nan, math.inf
+    far_lat = ORIGIN[0] - 90.0  # 10,000 km south
+    for alt in (1e30, 1e6):
+        assert link.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt).result == DENIED
+    assert ep.intent().kind == "hold"
+    assert link.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == ACCEPTED
+    ep.update_state(make_state((0.0, 0.0, 10.0)))  # in the air
+    link.settle(2)
+    assert ep.intent().kind == "hold" and ep.intent().altitude == pytest.approx(10.0)
+    reposition = MAV.MAV_CMD_DO_REPOSITION
+    assert link.command(reposition, -1, 0, 0, nan, far_lat, ORIGIN[1], 10).result == DENIED
+    assert link.command(reposition, -1, 0, 0, nan, ORIGIN[0], ORIGIN[1], 1e30).result == DENIED
+    assert link.command(reposition, 1e9, 0, 0, nan, ORIGIN[0], ORIGIN[1], 10).result == DENIED
+    assert link.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, 1e9, -1).result == DENIED
+    assert "above 150 m/s" in ep.stats().last_rejection
+    assert ep.intent().kind == "hold" and ep.intent().speed is None
+    assert link.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, 12, -1).result == ACCEPTED
+    assert link.command(reposition, 8, 0, 0, nan, ORIGIN[0] + 1e-3, ORIGIN[1], 10).result == ACCEPTED  # 111 m
+    intent = ep.intent()
+    assert intent.kind == "position" and intent.speed == 8.0 and 100.0 < intent.target_enu[1] < 120.0
+    for bad in (nan, inf):
+        assert link.command(MAV.MAV_CMD_DO_SET_MODE, bad, modes.COPTER_MODES["LAND"]).result == DENIED
+        assert link.command(MAV.MAV_CMD_DO_SET_MODE, 1, bad).result == DENIED
+        assert link.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, bad, 1e5).result == FAILED
+        assert link.command(MAV.MAV_CMD_GET_MESSAGE_INTERVAL, bad).result == FAILED
+    assert ep.stats().handler_errors == 0 and ep.mode == "GUIDED"
+
+    # Setpoints beyond the limits: the vehicle stops and holds where it is (ArduCopter's answer to a bad one).
+    local = link.client.mav.set_position_target_local_ned_send
+    glob = link.client.mav.set_position_target_global_int_send
+    lat, lon = round(ORIGIN[0] * 1e7), round(ORIGIN[1] * 1e7)
+    both, yaw_rate = POS_ONLY & VEL_ONLY, VEL_ONLY & ~MAV.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+    ned, body, rel, amsl = (MAV.MAV_FRAME_LOCAL_NED, MAV.MAV_FRAME_BODY_OFFSET_NED,
+                            MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_FRAME_GLOBAL_INT)  # fmt: skip
+    bad_setpoints = [
+        lambda: local(0, 1, 1, ned, POS_ONLY, 1e30, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0),
+        lambda: local(0, 1, 1, ned, POS_ONLY, 1e7, 0, -10, 0, 0, 0, 0, 0, 0, 0, 0),  # 10,000 km
+        lambda: local(0, 1, 1, body, POS_ONLY, 0, 0, -1e30, 0, 0, 0, 0, 0, 0, 0, 0),
+        lambda: local(0, 1, 1, ned, VEL_ONLY, 0, 0, 0, 500, 0, 0, 0, 0, 0, 0, 0),
+        lambda: local(0, 1, 1, ned, both, 10, 0, -10, 1, 0, 0, 0, 0, 0, 0, 0),  # sane: a position
+        lambda: local(0, 1, 1, ned, yaw_rate, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1e30),
+        lambda: glob(0, 1, 1, rel, POS_ONLY, lat, lon, 1e30, 0, 0, 0, 0, 0, 0, 0, 0),
+        lambda: glob(0, 1, 1, amsl, POS_ONLY, round(far_lat * 1e7), lon, 500, 0, 0, 0, 0, 0, 0, 0, 0),
+    ]
+    for i, send in enumerate(bad_setpoints):
+        rejected = ep.stats().setpoints_rejected
+        send()
+        link.settle(10)
+        intent = ep.intent()
+        if i == 4:
+            assert intent.kind == "position" and np.allclose(intent.target_enu, (0.0, 10.0, 10.0))
+            continue
+        assert ep.stats().setpoints_rejected == rejected + 1, i
+        assert intent.kind == "hold" and np.allclose(intent.target_enu, (0.0, 0.0, 10.0)), (i, intent)
+    assert ep.stats().handler_errors == 0
+
+
 def test_remote_destination_gets_heartbeats_without_sending_first(links):
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", 0))
