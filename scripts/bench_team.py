@@ -268,6 +268,8 @@ def bench_one(n: int, d: Path, probe: Probe, env: dict, opts) -> dict:
     cmd += ["--logs", str(d / "logs")]
     if opts.record:
         cmd += ["--mcap", str(d / "rec.mcap")]
+    if opts.sets:  # team-file overrides (e.g. levels.level2.shards=per_vehicle), after start_team.sh's --
+        cmd += ["--", *(a for kv in opts.sets for a in ("--set", kv))]
     res: dict = {"n": n, "probed": vehicles, "errors": []}
     with open(d / "team.log", "w") as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -382,6 +384,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--probe-vehicles", type=int, default=5, help="vehicles whose loops are probed")
     ap.add_argument("--rate-tolerance", type=float, default=0.9, help="a rate is held at >= this x nominal")
     ap.add_argument("--record", action="store_true", help="also run the recorder (start_team.sh --mcap)")
+    ap.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a team-file override for the bring-up, e.g. levels.level2.shards=per_vehicle (repeatable)",
+    )
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
     ap.add_argument("--keep", type=Path, help="keep scenarios and logs in this directory")
     opts = ap.parse_args(argv)
