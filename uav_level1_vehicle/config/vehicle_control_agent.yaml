@@ -7,7 +7,7 @@
   ros__parameters:
     setpoint_rate: 20.0  # [read-only] Setpoint rate (the simulator's lockstep rate must match) [Hz], range [1.0, 200.0]
     resend_period: 0.5  # [live] Wall time without a published setpoint after which one is sent anyway (covers a lockstep simulator waiting on a tick whose message was lost) [s], range [0.05, 60.0]
-    vehicle_type: "auto"  # [read-only] auto (from autopilot/status vehicle_model: f450 = multirotor, zagi_mav / unicycle = fixed wing), fixed_wing or multirotor
+    vehicle_type: "auto"  # [read-only] auto (from autopilot/status vehicle_model: a model of the vehicle catalog flies as its entry says, e.g. f450 = multirotor, zagi_mav / unicycle = fixed wing, with the model's envelope where the envelope parameters keep their defaults; generic names such as quadrotor: the parameters' envelope), fixed_wing or multirotor (the parameters' envelope)
     initial_order: "hold"  # [read-only] Order at start-up: hold or follow_guidance
     guidance_timeout: 1.0  # [live] Guidance older than this is stale: the vehicle holds [s], range [0.05, 60.0]
     lockstep_guidance_lag: 0.0  # [live] Lockstep pacing: while following guidance, hold back a tick's setpoint (the lockstep simulator waits for it) until the guidance is at most this old, so a lagging level 2 slows the run instead of flying stale commands; 0 = off. Guidance older than guidance_timeout is not waited for (the vehicle holds) [s], range [0.0, 10.0]

@@ -53,10 +53,10 @@ from uav_sim_bridge.models.setpoint_modes import MODE_NAMES, Setpoint
 from uav_sim_bridge.models.types import AircraftState, HeadingAltSpeedCommand, SurfaceCommand
 from uav_sim_bridge.scenario import SCHEDULED_FAULTS, Scenario, VehicleSpec
 from uav_team_common import validate as V
+from uav_team_common.vehicle_catalog import vehicle_model
 
 FORMAT = "uav_sim_bridge checkpoint"
 VERSION = 1
-RESUMABLE_MODELS = ("zagi_mav", "unicycle", "f450", "point_mass")
 MAX_FILE_BYTES = 4_000_000  # a checkpoint of a full team is a few kB per vehicle
 MAX_VEHICLES = 1_000
 MAX_FAULTS = 10_000
@@ -104,7 +104,11 @@ INTERNALS: dict[str, dict[str, str]] = {
         "_integral": "vec3",
     },
 }
-HOVER_MODELS = ("f450", "point_mass")
+#: The models a checkpoint resumes: those whose internal state is listed above (a model of the vehicle catalog
+#: without an entry is captured as unresumable).
+RESUMABLE_MODELS = tuple(INTERNALS)
+#: The resumable models that hover (the catalog says which do): they fly a MultirotorCommand.
+HOVER_MODELS = tuple(m for m in RESUMABLE_MODELS if vehicle_model(m).hovering)
 MODE_PHASES = ("", "landing", "landed")
 
 

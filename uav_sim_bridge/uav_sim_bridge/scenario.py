@@ -16,14 +16,11 @@ from uav_sim_bridge.buildings import Building
 from uav_sim_bridge.models.turbulence import MAX_SIGMA_W
 from uav_sim_bridge.motion import Motion
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
+from uav_team_common.vehicle_catalog import vehicle_models
 
-#: Vehicle models the simulator can fly: 6-DOF JSBSim (zagi_mav fixed wing, f450 multirotor) and the
-#: seeds' kinematic models (unicycle: seed 002; point_mass: seed 000; chain4: seed 001).
-VEHICLE_MODELS = ("zagi_mav", "f450", "unicycle", "point_mass", "chain4")
-#: The models that hover (multirotor setpoint semantics; they may start on the ground, airspeed 0).
-HOVERING_MODELS = ("f450", "point_mass", "chain4")
-#: Models a vehicle's simulated MAVLink endpoint serves (ArduCopter semantics for f450, ArduPlane for zagi_mav).
-MAVLINK_MODELS = ("f450", "zagi_mav")
+# The vehicle models the simulator flies, which of them hover (multirotor setpoint semantics; they may
+# start on the ground, airspeed 0) and which a simulated MAVLink endpoint serves: the vehicle catalog
+# (uav_team_common.vehicle_catalog), asked when a scenario is read (a model registered at run time counts).
 _ID = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 #: Strongest steady wind, m/s (validate.MAX_WIND_MS: 59 m/s raised IndexError in the F450 model)
 MAX_WIND = 35.0
@@ -197,18 +194,19 @@ def load_scenario(file: str | Path) -> Scenario:
     vehicles = []
     for v in root.sections("vehicles", min_len=1, max_len=MAX_VEHICLES):
         vid = _check_id(v, "id", ids)
-        model = v.str("model", choices=VEHICLE_MODELS)
+        catalog = vehicle_models()
+        model = v.str("model", choices=tuple(catalog))
         pos = v.position("position")
         yaw = _yaw(v)
-        if model in HOVERING_MODELS:  # it may start hovering (or on the ground at z = 0)
+        if catalog[model].hovering:  # it may start hovering (or on the ground at z = 0)
             airspeed = v.float("airspeed", 0.0, min=0.0, max=100.0, unit="m/s")
         else:
             airspeed = v.float("airspeed", min=0.1, max=100.0, unit="m/s")
         port = v.int("mavlink_port", 0, min=0)
-        if port and model not in MAVLINK_MODELS:
+        if port and not catalog[model].mavlink:
+            served = ", ".join(m.name for m in catalog.values() if m.mavlink)
             raise v.error(
-                "mavlink_port",
-                f"MAVLink endpoints are simulated for the JSBSim models {', '.join(MAVLINK_MODELS)}, not {model}",
+                "mavlink_port", f"MAVLink endpoints are simulated for the JSBSim models {served}, not {model}"
             )
         if port and not 1024 <= port <= 65535:
             raise v.error("mavlink_port", f"expected a UDP port in 1024..65535, got {port}")
@@ -280,8 +278,6 @@ __all__ = [
     "Scenario",
     "TargetSpec",
     "VehicleSpec",
-    "VEHICLE_MODELS",
-    "HOVERING_MODELS",
     "load_scenario",
     "check_vehicle_id",
 ]

@@ -41,13 +41,13 @@ from uav_sim_bridge.buildings import collisions
 from uav_sim_bridge.mavlink_endpoint import VehicleIntent
 from uav_sim_bridge.models import setpoint_modes as sm
 from uav_sim_bridge.models.gps import GpsFix, GpsParams, GpsReceiver
-from uav_sim_bridge.models.jsbsim_aircraft import FixedWingVehicle, JSBSimAircraft
-from uav_sim_bridge.models.kinematic_vehicles import Chain4Vehicle, PointMassVehicle, UnicycleVehicle
-from uav_sim_bridge.models.multirotor import JSBSimMultirotor, MultirotorCommand, MultirotorVehicle
+from uav_sim_bridge.models.multirotor import MultirotorCommand
 from uav_sim_bridge.models.setpoint_modes import LOITER_RADIUS, ModeAutopilot, Setpoint
 from uav_sim_bridge.models.turbulence import DrydenGusts, check_intensity
 from uav_sim_bridge.models.types import AircraftState, Envelope, HeadingAltSpeedCommand
-from uav_sim_bridge.scenario import SCHEDULED_FAULTS, VEHICLE_MODELS, Scenario, VehicleSpec
+from uav_sim_bridge.scenario import SCHEDULED_FAULTS, Scenario, VehicleSpec
+from uav_sim_bridge.vehicle_factories import Spawn, resolve_factory
+from uav_team_common.vehicle_catalog import vehicle_model
 
 
 class SimVehicle(Protocol):
@@ -94,9 +94,6 @@ class Periodic:
             return True
         return False
 
-
-#: Models without wind (and so without turbulence): seed 001's chain (see Chain4Vehicle).
-NO_WIND_MODELS = ("chain4",)
 
 #: Faults the simulator injects (FaultReport names, lowercase). engine_out and
 #: surface_stuck act on the 6-DOF fixed wing's actuators; heartbeat_loss silences
@@ -180,8 +177,7 @@ class TeamSimulator:
         """Put a vehicle into the running simulation (trimmed, in the current wind)."""
         if v.id in self.vehicles:
             raise ValueError(f"vehicle {v.id!r} already exists")
-        if v.model not in VEHICLE_MODELS:
-            raise ValueError(f"unknown model {v.model!r} (known: {', '.join(VEHICLE_MODELS)})")
+        entry = vehicle_model(v.model)  # the vehicle catalog's entry (ValueError: unknown model, the known ones)
         bad = [
             name
             for name, x in (("position", v.position), ("yaw", (v.yaw,)), ("airspeed", (v.airspeed,)))
@@ -189,7 +185,10 @@ class TeamSimulator:
         ]
         if bad:
             raise ValueError(f"vehicle {v.id!r}: non-finite {', '.join(bad)}")
-        vehicle = self._make(v)
+        o = self.scenario.origin
+        wind = (float(self.wind[0]), float(self.wind[1]), float(self.wind[2]))
+        spawn = Spawn(v, (o.lat, o.lon, o.alt), 1.0 / self.physics_rate, wind, self.autopilot_rate, self.models_dir)
+        vehicle: SimVehicle = resolve_factory(entry)(spawn)  # the model's simulator factory (vehicle_factories)
         fdm = getattr(getattr(vehicle, "aircraft", None), "fdm", None)
         if fdm is not None:  # JSBSim's random generator (turbulence, sensor noise): from the seed, not its default
             fdm["simulation/randomseed"] = self.vehicle_seed(v.id) % 2**31
@@ -198,42 +197,12 @@ class TeamSimulator:
         self.models[v.id] = v.model
         # One noise stream per vehicle, from the scenario seed and the id: the same run gives the same fixes.
         self.gps[v.id] = GpsReceiver(self.gps_params, seed=(self.scenario.seed, zlib.crc32(v.id.encode())))
-        if v.model not in NO_WIND_MODELS:  # its own gust stream, from (seed, crc32(id), models.turbulence.STREAM)
+        if entry.wind:  # its own gust stream, from (seed, crc32(id), models.turbulence.STREAM)
             self.gusts[v.id] = DrydenGusts(self.scenario.seed, v.id, self.turbulence)
 
     def vehicle_seed(self, vehicle_id: str) -> int:
         """The seed of a vehicle's random streams: scenario seed and id (crc32: stable across processes, unlike hash())."""
         return zlib.crc32(f"{self.scenario.seed}:{vehicle_id}".encode())
-
-    def _make(self, v: VehicleSpec) -> SimVehicle:
-        o = self.scenario.origin
-        dt = 1.0 / self.physics_rate
-        if v.model == "unicycle":
-            return UnicycleVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, v.airspeed, dt, tuple(self.wind))
-        if v.model == "point_mass":
-            return PointMassVehicle((o.lat, o.lon, o.alt), v.position, v.yaw, dt, tuple(self.wind))
-        if v.model == "chain4":
-            return Chain4Vehicle((o.lat, o.lon, o.alt), v.position, v.yaw, dt)  # no wind: see Chain4Vehicle
-        if v.model == "f450":
-            mr = JSBSimMultirotor(
-                dt=dt, origin=(o.lat, o.lon, o.alt), x=v.position[0], y=v.position[1], z=v.position[2],
-                yaw=v.yaw, on_ground=v.position[2] <= 0.5, wind_enu=tuple(self.wind),
-            )  # fmt: skip
-            return MultirotorVehicle(mr, autopilot_rate_hz=self.autopilot_rate)
-        ac = JSBSimAircraft(
-            model=v.model,
-            models_dir=self.models_dir,
-            dt=dt,
-            origin=(o.lat, o.lon, o.alt),
-            x=v.position[0],
-            y=v.position[1],
-            z=v.position[2],
-            yaw=v.yaw,
-            airspeed=v.airspeed,
-            wind_enu=tuple(self.wind),
-        )
-        # A spawned aircraft starts its own JSBSim clock at 0; physics is stepped in lockstep from here on.
-        return FixedWingVehicle(ac, autopilot_rate_hz=self.autopilot_rate)
 
     def remove_vehicle(self, vehicle_id: str) -> None:
         if vehicle_id not in self.vehicles:

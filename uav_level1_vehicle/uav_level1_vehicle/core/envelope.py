@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from enum import StrEnum
+
+from uav_team_common.vehicle_catalog import EnvelopeLimits, VehicleModel, default_envelope, vehicle_models
 
 G = 9.80665  # m/s^2
 
@@ -26,15 +28,14 @@ class VehicleType(StrEnum):
     MULTIROTOR = "multirotor"
 
 
-#: AutopilotStatus.vehicle_model -> vehicle type (simulator models and generic names a bridge may report).
-MODEL_TYPES: dict[str, VehicleType] = {
-    "f450": VehicleType.MULTIROTOR,
+#: AutopilotStatus.vehicle_model -> vehicle type for the generic names a MAVLink bridge reports (the MAV_TYPE of
+#: a real or SITL autopilot's heartbeat). The models of the vehicle catalog (uav_team_common.vehicle_catalog)
+#: fly as their entry says.
+GENERIC_MODEL_TYPES: dict[str, VehicleType] = {
     "multirotor": VehicleType.MULTIROTOR,
     "quadrotor": VehicleType.MULTIROTOR,
     "hexarotor": VehicleType.MULTIROTOR,
     "octorotor": VehicleType.MULTIROTOR,
-    "zagi_mav": VehicleType.FIXED_WING,
-    "unicycle": VehicleType.FIXED_WING,
     "c172x": VehicleType.FIXED_WING,
     "fixed_wing": VehicleType.FIXED_WING,
 }
@@ -45,9 +46,20 @@ def fmt_point(*coords: float) -> str:
     return "(" + ", ".join(str(round(c)) if math.isfinite(c) else str(c) for c in coords) + ")"
 
 
+def _catalog_entry(model: str) -> VehicleModel | None:
+    return vehicle_models().get(model.strip().lower())
+
+
 def vehicle_type_for_model(model: str) -> VehicleType | None:
-    """The vehicle type of an autopilot's vehicle model, None if the model is not known."""
-    return MODEL_TYPES.get(model.strip().lower())
+    """The vehicle type of an autopilot's vehicle model, None if it is not known (or flies no orders).
+
+    A model of the vehicle catalog flies as its entry says (None for a model without ``flies_as``,
+    e.g. the guidance-only point_mass and chain4); other names are looked up in GENERIC_MODEL_TYPES.
+    """
+    entry = _catalog_entry(model)
+    if entry is not None:
+        return None if entry.flies_as is None else VehicleType(entry.flies_as)
+    return GENERIC_MODEL_TYPES.get(model.strip().lower())
 
 
 @dataclass(frozen=True)
@@ -91,19 +103,35 @@ class Envelope:
         return min(max(speed, self.min_speed), self.max_speed)
 
 
-#: Defaults: the zagi_mav's baseline autopilot (airspeed set-points clipped to 14-20 m/s, 30 deg bank,
-#: 2.5 m/s climb/sink) and the F450's (10 m/s, 30 deg tilt, 3 m/s up, 2 m/s down).
-FIXED_WING = Envelope()
-MULTIROTOR = Envelope(
-    min_speed=0.0,
-    max_speed=10.0,
-    cruise_speed=5.0,
-    max_bank_deg=30.0,
-    max_climb_rate=3.0,
-    max_sink_rate=2.0,
-    arrival_tolerance=2.0,
-    altitude_tolerance=1.0,
-)
+def envelope_from_limits(limits: EnvelopeLimits) -> Envelope:
+    """The envelope of a vehicle catalog entry's limits."""
+    return Envelope(**asdict(limits))
+
+
+#: Defaults of the vehicle types: the envelopes of their default airframes in the vehicle catalog
+#: (vehicle_catalog.DEFAULT_AIRFRAMES: the zagi_mav's baseline autopilot, airspeed set-points clipped to
+#: 14-20 m/s, 30 deg bank, 2.5 m/s climb/sink; the F450's, 10 m/s, 30 deg tilt, 3 m/s up, 2 m/s down).
+FIXED_WING = envelope_from_limits(default_envelope("fixed_wing"))
+MULTIROTOR = envelope_from_limits(default_envelope("multirotor"))
+
+
+def model_envelope(model: str, configured: Envelope, default: Envelope) -> Envelope:
+    """The envelope a vehicle of `model` flies: its catalog entry's, where the configuration keeps the default.
+
+    `configured` is the envelope configured for the model's vehicle type and `default` that type's
+    default (FIXED_WING or MULTIROTOR): every limit configured other than its default overrides the
+    model's; a model outside the catalog (or without an envelope) flies `configured`. ValueError if
+    the overrides make the envelope inconsistent (e.g. a minimum above the model's maximum).
+    """
+    entry = _catalog_entry(model)
+    if entry is None or entry.envelope is None:
+        return configured
+    changed = {
+        f.name: getattr(configured, f.name)
+        for f in fields(Envelope)
+        if getattr(configured, f.name) != getattr(default, f.name)
+    }
+    return replace(envelope_from_limits(entry.envelope), **changed)
 
 
 def _segments_cross(p1, p2, q1, q2) -> bool:

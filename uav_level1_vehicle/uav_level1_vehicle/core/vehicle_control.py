@@ -61,7 +61,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uav_level1_vehicle.core.envelope import FIXED_WING, MULTIROTOR, Envelope, Geofence, VehicleType, fmt_point
+from uav_level1_vehicle.core.envelope import (
+    FIXED_WING,
+    MULTIROTOR,
+    Envelope,
+    Geofence,
+    VehicleType,
+    fmt_point,
+    model_envelope,
+    vehicle_type_for_model,
+)
 from uav_team_common.geometry import wrap_pi_f as wrap_pi
 from uav_team_common.vocabulary import Order, SetpointMode
 
@@ -237,14 +246,40 @@ class VehicleController:
         self.link_detail = ""
         self.ground_takeoff = False  # the autopilot can take a fixed wing off the ground (TAKEOFF)
         self._ground_takeoff_active = False
+        self._model_envelope: Envelope | None = None  # the vehicle model's (set_vehicle_model), else the type's
 
     # -- context --------------------------------------------------------------------
     @property
     def envelope(self) -> Envelope:
-        """The envelope of the vehicle's type (fixed wing while the type is unknown)."""
+        """The vehicle model's envelope if one was set, else its type's (fixed wing while the type is unknown)."""
+        if self._model_envelope is not None:
+            return self._model_envelope
         return self.config.multirotor if self.vehicle_type is VehicleType.MULTIROTOR else self.config.fixed_wing
 
-    def set_vehicle_type(self, vtype: VehicleType) -> None:
+    def set_vehicle_model(self, model: str) -> VehicleType | None:
+        """Fly as the vehicle model says (autopilot/status vehicle_model): its type and envelope.
+
+        A model of the vehicle catalog flies its entry's envelope, with every limit configured
+        other than its type's default on top (`envelope.model_envelope`); returns the type, None
+        (nothing changed) if the model flies no orders or is not known. ValueError if the
+        configured limits contradict the model's (the type's configured envelope is flown then).
+        """
+        vt = vehicle_type_for_model(model)
+        if vt is None:
+            return None
+        mr = vt is VehicleType.MULTIROTOR
+        configured = self.config.multirotor if mr else self.config.fixed_wing
+        try:
+            env = model_envelope(model, configured, MULTIROTOR if mr else FIXED_WING)
+        except ValueError as e:
+            self.set_vehicle_type(vt)
+            raise ValueError(f"vehicle model {model!r}: the configured envelope contradicts the model's: {e}") from None
+        self.set_vehicle_type(vt, env)
+        return vt
+
+    def set_vehicle_type(self, vtype: VehicleType, envelope: Envelope | None = None) -> None:
+        """The vehicle's type, and the envelope it flies (None: the type's configured one)."""
+        self._model_envelope = envelope
         if vtype is self.vehicle_type:
             return
         old, self.vehicle_type = self.vehicle_type, vtype

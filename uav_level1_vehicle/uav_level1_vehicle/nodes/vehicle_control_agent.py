@@ -24,7 +24,7 @@ from rclpy.node import Node
 
 from uav_level1_vehicle import names
 from uav_level1_vehicle.convert import stamp_to_s, state_is_finite, state_position, state_velocity
-from uav_level1_vehicle.core.envelope import Envelope, Geofence, VehicleType, vehicle_type_for_model
+from uav_level1_vehicle.core.envelope import FIXED_WING, MULTIROTOR, Envelope, Geofence, VehicleType
 from uav_level1_vehicle.core.vehicle_control import (
     ControllerConfig,
     Guidance,
@@ -61,8 +61,10 @@ PARAMS = (
     Param(
         "vehicle_type",
         "auto",
-        "auto (from autopilot/status vehicle_model: f450 = multirotor, zagi_mav / unicycle = fixed wing), "
-        "fixed_wing or multirotor",
+        "auto (from autopilot/status vehicle_model: a model of the vehicle catalog flies as its entry says, "
+        "e.g. f450 = multirotor, zagi_mav / unicycle = fixed wing, with the model's envelope where the envelope "
+        "parameters keep their defaults; generic names such as quadrotor: the parameters' envelope), "
+        "fixed_wing or multirotor (the parameters' envelope)",
     ),
     Param("initial_order", "hold", "Order at start-up: hold or follow_guidance"),
     Param("guidance_timeout", 1.0, "Guidance older than this is stale: the vehicle holds", "s", 0.05, 60.0),
@@ -107,13 +109,15 @@ PARAMS = (
         0.0,
         100.0,
     ),
-    # fixed-wing envelope (defaults: the zagi_mav's baseline autopilot)
-    Param("min_airspeed", 14.0, "Fixed-wing envelope: minimum airspeed", "m/s", 0.0, 100.0),
-    Param("max_airspeed", 20.0, "Fixed-wing envelope: maximum airspeed", "m/s", 0.0, 100.0),
-    Param("cruise_airspeed", 15.0, "Fixed wing: airspeed of orders that give none", "m/s", 0.0, 100.0),
-    Param("max_bank_deg", 30.0, "Fixed-wing envelope: maximum bank angle", "deg", 1.0, 80.0),
-    Param("max_climb_rate", 2.5, "Fixed-wing envelope: maximum climb rate", "m/s", 0.1, 50.0),
-    Param("max_sink_rate", 2.5, "Fixed-wing envelope: maximum sink rate", "m/s", 0.1, 50.0),
+    # fixed-wing envelope (defaults: the vehicle catalog's default fixed wing, the zagi_mav's baseline autopilot)
+    Param("min_airspeed", FIXED_WING.min_speed, "Fixed-wing envelope: minimum airspeed", "m/s", 0.0, 100.0),
+    Param("max_airspeed", FIXED_WING.max_speed, "Fixed-wing envelope: maximum airspeed", "m/s", 0.0, 100.0),
+    Param(
+        "cruise_airspeed", FIXED_WING.cruise_speed, "Fixed wing: airspeed of orders that give none", "m/s", 0.0, 100.0
+    ),
+    Param("max_bank_deg", FIXED_WING.max_bank_deg, "Fixed-wing envelope: maximum bank angle", "deg", 1.0, 80.0),
+    Param("max_climb_rate", FIXED_WING.max_climb_rate, "Fixed-wing envelope: maximum climb rate", "m/s", 0.1, 50.0),
+    Param("max_sink_rate", FIXED_WING.max_sink_rate, "Fixed-wing envelope: maximum sink rate", "m/s", 0.1, 50.0),
     Param(
         "loiter_radius",
         0.0,
@@ -122,18 +126,74 @@ PARAMS = (
         0.0,
         10000.0,
     ),  # fmt: skip
-    Param("arrival_tolerance", 10.0, "Fixed wing: goto/orbit complete within this of the circle", "m", 0.1, 1000.0),
-    Param("altitude_tolerance", 5.0, "Fixed wing: an altitude is reached within this", "m", 0.1, 1000.0),
-    # multirotor envelope (defaults: the F450's baseline autopilot)
-    Param("multirotor_max_speed", 10.0, "Multirotor envelope: maximum horizontal speed", "m/s", 0.1, 100.0),
-    Param("multirotor_cruise_speed", 5.0, "Multirotor: horizontal speed of orders that give none", "m/s", 0.1, 100.0),
     Param(
-        "multirotor_max_tilt_deg", 30.0, "Multirotor envelope: maximum tilt (sets the tightest orbit)", "deg", 1.0, 80.0
+        "arrival_tolerance",
+        FIXED_WING.arrival_tolerance,
+        "Fixed wing: goto/orbit complete within this of the circle",
+        "m",
+        0.1,
+        1000.0,
+    ),  # fmt: skip
+    Param(
+        "altitude_tolerance",
+        FIXED_WING.altitude_tolerance,
+        "Fixed wing: an altitude is reached within this",
+        "m",
+        0.1,
+        1000.0,
+    ),  # fmt: skip
+    # multirotor envelope (defaults: the vehicle catalog's default multirotor, the F450's baseline autopilot)
+    Param(
+        "multirotor_max_speed", MULTIROTOR.max_speed, "Multirotor envelope: maximum horizontal speed", "m/s", 0.1, 100.0
     ),
-    Param("multirotor_max_climb_rate", 3.0, "Multirotor envelope: maximum climb rate", "m/s", 0.1, 50.0),
-    Param("multirotor_max_descent_rate", 2.0, "Multirotor envelope: maximum descent rate", "m/s", 0.1, 50.0),
-    Param("multirotor_arrival_radius", 2.0, "Multirotor: goto complete within this distance", "m", 0.1, 1000.0),
-    Param("multirotor_altitude_tolerance", 1.0, "Multirotor: an altitude is reached within this", "m", 0.1, 1000.0),
+    Param(
+        "multirotor_cruise_speed",
+        MULTIROTOR.cruise_speed,
+        "Multirotor: horizontal speed of orders that give none",
+        "m/s",
+        0.1,
+        100.0,
+    ),  # fmt: skip
+    Param(
+        "multirotor_max_tilt_deg",
+        MULTIROTOR.max_bank_deg,
+        "Multirotor envelope: maximum tilt (sets the tightest orbit)",
+        "deg",
+        1.0,
+        80.0,
+    ),  # fmt: skip
+    Param(
+        "multirotor_max_climb_rate",
+        MULTIROTOR.max_climb_rate,
+        "Multirotor envelope: maximum climb rate",
+        "m/s",
+        0.1,
+        50.0,
+    ),  # fmt: skip
+    Param(
+        "multirotor_max_descent_rate",
+        MULTIROTOR.max_sink_rate,
+        "Multirotor envelope: maximum descent rate",
+        "m/s",
+        0.1,
+        50.0,
+    ),  # fmt: skip
+    Param(
+        "multirotor_arrival_radius",
+        MULTIROTOR.arrival_tolerance,
+        "Multirotor: goto complete within this distance",
+        "m",
+        0.1,
+        1000.0,
+    ),  # fmt: skip
+    Param(
+        "multirotor_altitude_tolerance",
+        MULTIROTOR.altitude_tolerance,
+        "Multirotor: an altitude is reached within this",
+        "m",
+        0.1,
+        1000.0,
+    ),  # fmt: skip
 )
 #: Parameters `ros2 param set` applies while the node runs (on_set below); the rest are read-only.
 LIVE = ("guidance_timeout", "lockstep_guidance_lag", "lockstep_wait_max", "resend_period")
@@ -271,15 +331,22 @@ class VehicleControlAgent(Node):
         if not self.type_from_status or msg.vehicle_model == self.model:
             return
         self.model = msg.vehicle_model
-        vt = vehicle_type_for_model(msg.vehicle_model)
+        try:
+            vt = self.ctrl.set_vehicle_model(msg.vehicle_model)
+        except ValueError as e:  # the type is set, with its configured envelope
+            self.get_logger().error(f"{e}; flying the {self.ctrl.vehicle_type} envelope of the parameters")
+            vt = self.ctrl.vehicle_type
         if vt is None:
             self.get_logger().error(
                 f"autopilot reports vehicle model '{msg.vehicle_model}', which is not known: set the vehicle_type "
                 "parameter (orders other than hold and follow_guidance are refused until the type is known)"
             )
             return
-        self.get_logger().info(f"vehicle model '{msg.vehicle_model}': {vt}")
-        self.ctrl.set_vehicle_type(vt)
+        env = self.ctrl.envelope
+        self.get_logger().info(
+            f"vehicle model '{msg.vehicle_model}': {vt}, speed [{env.min_speed:g}, {env.max_speed:g}] m/s, "
+            f"bank/tilt {env.max_bank_deg:g} deg"
+        )
         self._log_events()
 
     def _on_guidance(self, msg: GuidanceCommand) -> None:

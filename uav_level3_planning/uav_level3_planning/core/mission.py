@@ -45,6 +45,7 @@ from pathlib import Path
 
 from uav_level2_formation.laws.bearing_circular import gain_for_radius, min_turn_radius
 from uav_team_common.config_reader import ConfigError, Reader, load_yaml
+from uav_team_common.vehicle_catalog import vehicle_models
 
 TASK_TYPES = ("track_target", "orbit_point", "survey_area", "goto", "escort", "return")
 TEAM_TASK_TYPES = ("track_target",)
@@ -52,13 +53,32 @@ FORMATION_LAWS = ("bearing_circular",)
 ZONE_KINDS = ("no_fly", "hazard", "building")
 G = 9.80665  # m/s^2
 
-# Planning data of the simulator's models (a mission may override every field).
-MODEL_DEFAULTS: dict[str, dict] = {
-    "zagi_mav": {"capabilities": ("fixed_wing", "camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 30.0},
-    "unicycle": {"capabilities": ("fixed_wing", "camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 30.0},
-    "f450": {"capabilities": ("multirotor", "camera", "bearing_sensor"), "speed": 8.0, "max_bank_deg": 0.0},
-    "": {"capabilities": ("camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 0.0},
-}
+#: Planning data of a vehicle given without a model (a mission may override every field).
+GENERIC_DEFAULTS: dict = {"capabilities": ("camera", "bearing_sensor"), "speed": 15.0, "max_bank_deg": 0.0}
+
+
+def planned_models() -> tuple[str, ...]:
+    """The models of the vehicle catalog level 3 plans for (those with planning defaults)."""
+    return tuple(name for name, m in vehicle_models().items() if m.planning is not None)
+
+
+def model_defaults(model: str) -> dict:
+    """Planning data of a model (capabilities, speed, max_bank_deg), from its vehicle catalog entry.
+
+    "" = a generic vehicle (GENERIC_DEFAULTS). ValueError naming the planned models for a model the
+    catalog does not know or that has no planning defaults (a guidance-only model).
+    """
+    if model == "":
+        return GENERIC_DEFAULTS
+    m = vehicle_models().get(model)
+    if m is None:
+        raise ValueError(f"unknown model {model!r} (known: {', '.join(planned_models())})")
+    if m.planning is None:
+        raise ValueError(
+            f"model {model!r} has no planning defaults in the vehicle catalog (it flies no orders; "
+            f"planned models: {', '.join(planned_models())})"
+        )
+    return {"capabilities": m.capabilities, "speed": m.planning.speed, "max_bank_deg": m.planning_bank_deg}
 
 
 @dataclass(frozen=True)
@@ -206,9 +226,10 @@ def _vehicle(item: str | Reader) -> VehicleInfo:
         return VehicleInfo(item)
     vid = item.str("id")
     model = item.str("model", "") if item.has("model") else ""
-    if model not in MODEL_DEFAULTS:
-        raise item.error("model", f"unknown model {model!r} (known: {', '.join(m for m in MODEL_DEFAULTS if m)})")
-    d = MODEL_DEFAULTS[model]
+    try:
+        d = model_defaults(model)
+    except ValueError as e:
+        raise item.error("model", str(e)) from None
     caps = frozenset(item.str_list("capabilities", list(d["capabilities"])))
     speed = item.float("speed", d["speed"], min=0.1, unit="m/s")
     endurance = item.float("endurance", 1e9, min=1.0, unit="s")

@@ -63,13 +63,14 @@ from uav_sim_bridge.models.setpoint_modes import (
     Setpoint,
 )
 from uav_sim_bridge.models.types import AircraftState
-from uav_sim_bridge.scenario import HOVERING_MODELS, ConfigError, VehicleSpec, check_vehicle_id, load_scenario
+from uav_sim_bridge.scenario import ConfigError, VehicleSpec, check_vehicle_id, load_scenario
 from uav_sim_bridge.sim_core import FAULTS, Periodic, TeamSimulator, mavlink_command, mavlink_setpoint
 from uav_sim_bridge.truth_log import TruthLog
 from uav_team_common import cli
 from uav_team_common import validate as V
 from uav_team_common.names import SIM_GPS  # not re-exported by uav_sim_bridge.names (yet)
 from uav_team_common.params import Param, declare, on_set
+from uav_team_common.vehicle_catalog import DEFAULT_AIRFRAMES, vehicle_model, vehicle_models
 from uav_team_msgs.msg import AutopilotSetpoint, AutopilotStatus, FaultReport, Track, TrackArray
 from uav_team_msgs.srv import InjectFault, RemoveVehicle, SetWind, SpawnVehicle
 
@@ -297,7 +298,7 @@ class SimBridge(Node):
                 self.mavlink[v.id] = MavlinkVehicleEndpoint(
                     system_id=i + 1,
                     port=v.mavlink_port,
-                    vehicle_type="multirotor" if v.model == "f450" else "fixed_wing",  # ArduCopter / ArduPlane
+                    vehicle_type=vehicle_model(v.model).flies_as,  # ArduCopter / ArduPlane semantics
                     origin=(o.lat, o.lon, o.alt),
                     signing=signing,
                 )
@@ -417,13 +418,14 @@ class SimBridge(Node):
             V.identifier("model", req.model, allow_empty=True)
             spec = VehicleSpec(
                 vid,
-                req.model or "zagi_mav",
+                req.model or DEFAULT_AIRFRAMES["fixed_wing"],  # no model: the catalog's default fixed wing
                 V.position("position", V.xyz(req.position)),
                 V.angle("yaw", req.yaw),
                 V.number("speed", req.speed, 0.0, V.MAX_SPEED_MS, "m/s"),
             )
             check_vehicle_id(spec.id)
-            if spec.airspeed <= 0 and spec.model not in HOVERING_MODELS:
+            entry = vehicle_models().get(spec.model)  # an unknown model: add_vehicle says which are known
+            if spec.airspeed <= 0 and entry is not None and not entry.hovering:
                 raise ValueError(f"speed must be > 0 m/s for a fixed-wing start, got {spec.airspeed}")
             self.sim.add_vehicle(spec)
         except Exception as exc:  # JSBSim raises RuntimeError for a start it cannot trim (1e30 m, 1e9 m/s)
