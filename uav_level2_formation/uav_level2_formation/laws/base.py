@@ -7,18 +7,31 @@ differential-game pursuit (seed 000, §6.1) and the 4th-order consensus
     own state + neighbour table + bearings + spec parameters -> guidance command
 
 through :class:`FormationLaw`.  The formation control agent picks one by the
-``law`` name of its task's FormationSpec with :func:`get_law`.
+``law`` name of its task's FormationSpec with :func:`get_law`, and asks it for
+its spec check (``prepare``, see :class:`PreparesSpec`) through
+``formation_setup.prepare``.
 
-All types are frozen dataclasses holding read-only float arrays; no rclpy,
-no global state, no I/O.  Units: SI, ENU map frame, yaw CCW from +x wrapped
-to (-pi, pi], bearings CCW from the vehicle's heading in [0, 2*pi).
+A new law is one module with a class that has a ``name`` and ``compute(inp:
+LawInput, params) -> GuidanceOutput`` -- and optionally ``prepare(spec:
+SpecView, vehicle_id) -> Prepared`` (its spec check; without one the generic
+check of ``formation_setup.generic_prepare`` applies), ``required_gains``
+(gains the generic check insists on) and ``uses_bearings`` (the agent then
+feeds it the bearings and sends nothing without fresh ones) -- plus its
+registration: a line in ``_LAWS`` below (``"name": ".module:Class"``,
+resolved lazily by :func:`get_law`), or a call ``register_law("name",
+Class)`` at run time (a test registers a toy law that way).
+
+The types are frozen dataclasses (read-only float arrays in LawInput and
+GuidanceOutput); no rclpy, no global state but the registry, no I/O.  Units:
+SI, ENU map frame, yaw CCW from +x wrapped to (-pi, pi], bearings CCW from
+the vehicle's heading in [0, 2*pi).
 """
 
 from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Protocol, runtime_checkable
@@ -31,8 +44,14 @@ __all__ = [
     "LawInput",
     "GuidanceOutput",
     "FormationLaw",
+    "PreparesSpec",
+    "SpecView",
+    "Neighbors",
+    "Prepared",
+    "member_index",
     "available_laws",
     "get_law",
+    "register_law",
 ]
 
 #: Modes of a GuidanceCommand, i.e. which field of :class:`GuidanceOutput` is the command.
@@ -180,12 +199,93 @@ class GuidanceOutput:
         s(self, "diagnostics", MappingProxyType(dict(self.diagnostics)))
 
 
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SpecView:
+    """The FormationSpec message as plain data (uav_team_msgs/FormationSpec; ``convert.spec_view``).
+
+    ``gains`` maps FormationSpec.gain_names to gain_values; the other fields are the message's.
+    """
+
+    law: str
+    formation_id: str = ""
+    members: tuple[str, ...] = ()
+    leader: str = ""
+    target_id: str = ""
+    adjacency: tuple[float, ...] = ()
+    adjacency_size: int = 0
+    offsets: tuple[Vec3, ...] = ()
+    center: Vec3 = (0.0, 0.0, 0.0)
+    has_center: bool = False
+    gains: Mapping[str, float] = field(default_factory=dict)
+    dt: float = 0.0
+    altitude: float = math.nan
+    airspeed: float = math.nan
+    leader_connected_option: bool = False
+
+
+@dataclass(frozen=True)
+class Neighbors:
+    """Neighbour states as the law sees them (from comm/neighbors)."""
+
+    ids: tuple[str, ...] = ()
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def get(self, vid: str) -> tuple[np.ndarray, np.ndarray] | None:
+        if vid not in self.ids:
+            return None
+        k = self.ids.index(vid)
+        return self.positions[k], self.velocities[k]
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A spec accepted for one vehicle: the law to fly and how to get its parameters.
+
+    Attributes:
+        spec: the accepted spec.
+        law: the law instance that flies it.
+        period: s, the rate the law must run at (consensus: its dt); 0 = the agent's rate.
+        params_at: ``(t, neighbours, own (2, 2) higher derivatives) -> spec_params`` of
+            ``law.compute``; may raise LookupError (e.g. the leader is not in the table: no command).
+        summary: one line for the agent's log.
+    """
+
+    spec: SpecView
+    law: FormationLaw
+    period: float
+    params_at: Callable[[float, Neighbors, np.ndarray], Any]
+    summary: str
+
+
+def member_index(spec: SpecView, vehicle_id: str) -> int:
+    """Index of ``vehicle_id`` in ``spec.members``; ValueError when it is not a member."""
+    if vehicle_id not in spec.members:
+        raise ValueError(
+            f"vehicle {vehicle_id!r} is not a member of formation '{spec.formation_id}' ({list(spec.members)})"
+        )
+    return spec.members.index(vehicle_id)
+
+
 @runtime_checkable
 class FormationLaw(Protocol):
-    """A formation law: stateless map from :class:`LawInput` to :class:`GuidanceOutput`.
+    """A formation law: map from :class:`LawInput` to :class:`GuidanceOutput`.
 
-    ``spec_params`` is the law's own frozen parameter dataclass, or a mapping
-    of the FormationSpec gains that the law converts (and validates) itself.
+    ``spec_params`` is what the spec check's ``Prepared.params_at`` gives: the
+    law's own frozen parameter dataclass, or (generic check) the
+    :class:`SpecView` itself, whose gains the law converts and validates.
+
+    Optional members (not part of the protocol's isinstance check):
+        prepare(spec, vehicle_id) -> Prepared: the law's spec check
+            (:class:`PreparesSpec`); without it ``formation_setup.generic_prepare``.
+        required_gains: tuple of gain names the generic check requires.
+        uses_bearings: True when the law needs the bearings (the agent then
+            passes them, selected by the spec's members and target, and sends
+            nothing while they are stale).
+    An instance is made per accepted spec (:func:`get_law`).
     """
 
     name: str
@@ -195,20 +295,48 @@ class FormationLaw(Protocol):
         ...
 
 
-# name -> "module:attribute", resolved lazily (modules relative to this package).
-# Add the differential-game and consensus laws here when they land.
-_LAWS: Mapping[str, str] = MappingProxyType(
-    {
-        "bearing_circular": ".bearing_circular:BearingCircularLaw",
-        "consensus_4th_order": ".consensus:ConsensusLaw",
-        "differential_game": ".differential_game:DifferentialGameLaw",
-    }
-)
+@runtime_checkable
+class PreparesSpec(Protocol):
+    """A law with its own spec check: the gains and fields a FormationSpec must carry for it."""
+
+    def prepare(self, spec: SpecView, vehicle_id: str) -> Prepared:
+        """Validate ``spec`` for ``vehicle_id`` (ValueError with the reason) and return it prepared, with ``law=self``."""
+        ...
+
+
+#: A registration: ``".module:Class"`` (relative to this package) or ``"package.module:Class"``,
+#: resolved when the law is first asked for, or the class / factory itself.
+Target = str | Callable[[], FormationLaw]
+
+# name -> target. The names level 3 plans are FormationSpec.LAW_* (and the vocabulary's Law enum);
+# level 2 flies any registered name a spec carries.
+_LAWS: dict[str, Target] = {
+    "bearing_circular": ".bearing_circular:BearingCircularLaw",
+    "consensus_4th_order": ".consensus:ConsensusLaw",
+    "differential_game": ".differential_game:DifferentialGameLaw",
+}
 
 
 def available_laws() -> tuple[str, ...]:
-    """Names accepted by :func:`get_law`."""
+    """Names accepted by :func:`get_law` (the registered ones), sorted."""
     return tuple(sorted(_LAWS))
+
+
+def register_law(name: str, target: Target, *, replace: bool = False) -> None:
+    """Register the law ``target`` (see :data:`Target`) under ``name`` (the FormationSpec.law that selects it).
+
+    Raises:
+        ValueError: an empty name, a string target that is not 'module:Class', or a name already
+            registered to another target (unless ``replace``).
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a formation law needs a non-empty name, got {name!r}")
+    if isinstance(target, str) and ":" not in target:
+        raise ValueError(f"formation law target must be 'module:Class', got {target!r}")
+    old = _LAWS.get(name)
+    if old is not None and old != target and not replace:
+        raise ValueError(f"formation law {name!r} is already registered ({old!r}); pass replace=True to replace it")
+    _LAWS[name] = target
 
 
 def get_law(name: str) -> FormationLaw:
@@ -216,12 +344,19 @@ def get_law(name: str) -> FormationLaw:
 
     Raises:
         ValueError: unknown name (the message lists the known ones).
+        TypeError: the registered target does not make a :class:`FormationLaw`.
     """
     try:
         target = _LAWS[name]
     except KeyError:
         raise ValueError(f"unknown formation law {name!r}; known laws: {', '.join(available_laws())}") from None
-    module_name, attr = target.split(":")
-    module = importlib.import_module(module_name, package=__package__)
-    law = getattr(module, attr)()
+    if isinstance(target, str):
+        module_name, attr = target.split(":")
+        module = importlib.import_module(module_name, package=__package__)
+        factory = getattr(module, attr)
+    else:
+        factory = target
+    law = factory()
+    if not isinstance(law, FormationLaw):
+        raise TypeError(f"formation law {name!r} ({target!r}) lacks name or compute()")
     return law

@@ -147,7 +147,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import GuidanceOutput, LawInput
+from .base import GuidanceOutput, LawInput, Prepared, SpecView
 
 __all__ = [
     "LAW_NAME",
@@ -602,6 +602,21 @@ class BearingCircularLaw:
     """
 
     name: str = LAW_NAME
+    uses_bearings: bool = True  # the agent passes the bearings (and sends nothing without fresh ones)
+
+    def prepare(self, spec: SpecView, vehicle_id: str) -> Prepared:
+        """The spec check: gains k, rho, omega_max (optionally ground_frame, wind_rho_gain), altitude, airspeed.
+
+        Refuses (ValueError) parameters :class:`BearingCircularParams` refuses or that are not flyable
+        (``check_feasible``); ``target_id`` / ``has_center`` select the target bearing (in the agent).
+        """
+        p = BearingCircularParams.from_mapping({**spec.gains, "altitude": spec.altitude, "airspeed": spec.airspeed})
+        p.check_feasible()
+        form = (
+            f"ground-track form, wind rho gain {p.wind_rho_gain:g}" if p.ground_frame else "heading form (seed literal)"
+        )
+        summary = f"k={p.k:.4f}, rho={p.rho:g}, predicted R={p.predicted_radius:.1f} m about '{spec.target_id}', {form}"
+        return Prepared(spec, self, 0.0, lambda t, nb, own: p, summary)
 
     def compute(self, inp: LawInput, spec_params: BearingCircularParams | Mapping[str, Any]) -> GuidanceOutput:
         """Heading-rate command of one vehicle (seed 002 eq. (3), saturated)."""

@@ -82,7 +82,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import GuidanceOutput, LawInput
+from .base import GuidanceOutput, LawInput, Neighbors, Prepared, SpecView, member_index
 
 __all__ = [
     "LAW_NAME",
@@ -1154,6 +1154,47 @@ class ConsensusLaw:
     """
 
     name: str = LAW_NAME
+
+    def prepare(self, spec: SpecView, vehicle_id: str) -> Prepared:
+        """The spec check: adjacency over members + leader (leader last), gains beta0..beta3, dt, offsets
+        per member, leader_connected_option (seed 001); validated (Routh-Hurwitz and sampled spectral
+        radius) before it is accepted.  Runs at the spec's dt.
+        """
+        if not spec.leader:
+            raise ValueError("consensus_4th_order needs a leader (agent N+1)")
+        n = len(spec.members) + 1
+        if spec.adjacency_size != n or len(spec.adjacency) != n * n:
+            raise ValueError(
+                f"adjacency must be {n} x {n} over members + leader, got size {spec.adjacency_size} with {len(spec.adjacency)} entries"
+            )
+        betas = [spec.gains.get(f"beta{k}", math.nan) for k in range(4)]
+        if not all(math.isfinite(b) for b in betas):
+            raise ValueError("consensus_4th_order needs gains beta0, beta1, beta2, beta3")
+        if len(spec.offsets) not in (len(spec.members), n):
+            raise ValueError(f"{len(spec.offsets)} offsets for {len(spec.members)} members")
+        params = ConsensusParams.from_mapping(
+            {
+                "adjacency": list(spec.adjacency),
+                "adjacency_size": n,
+                "beta": betas,
+                "dt": spec.dt,
+                "offsets": [list(o[:2]) for o in spec.offsets],
+                "leader_connected_option": spec.leader_connected_option,
+                "members": list(spec.members),
+                "leader": spec.leader,
+                "altitude": spec.altitude,
+            }
+        )
+        val = params.validation
+        if not val.ok:
+            raise ValueError(f"consensus spec rejected: {val.message()}")
+        member_index(spec, vehicle_id)
+
+        def at(t: float, nb: Neighbors, own: np.ndarray) -> ConsensusAgentParams:
+            return ConsensusAgentParams(spec=params, self_id=vehicle_id, own_higher=own)
+
+        summary = f"beta={betas}, dt={spec.dt:g} s, {val.message()}"
+        return Prepared(spec, self, spec.dt, at, summary)
 
     def compute(self, inp: LawInput, spec_params: ConsensusAgentParams | Mapping[str, Any]) -> GuidanceOutput:
         """Acceleration command of one follower (seed 001 control law)."""

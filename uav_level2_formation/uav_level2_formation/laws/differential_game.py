@@ -81,7 +81,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import GuidanceOutput, LawInput
+from .base import GuidanceOutput, LawInput, Neighbors, Prepared, SpecView, member_index
 
 __all__ = [
     "LAW_NAME",
@@ -493,6 +493,49 @@ class DifferentialGameLaw:
     """
 
     name: str = LAW_NAME
+
+    def prepare(self, spec: SpecView, vehicle_id: str) -> Prepared:
+        """The spec check: gains F (m/s^2), k_drag (1/s), optionally any other DifferentialGameParams field.
+
+        The slot is the leader's position + this member's offset when ``leader`` is set (leader from the
+        neighbour table); otherwise member i of n rides a circle about ``center`` with gains slot_radius (m)
+        and slot_rate (rad/s) at phase 2*pi*i/n (seed 000's circular-trajectory experiments).
+        """
+        slot_keys = ("slot_radius", "slot_rate")
+        law_gains = {k: v for k, v in spec.gains.items() if k not in slot_keys}
+        if "F" not in law_gains:
+            raise ValueError("differential_game spec needs gain 'F' (acceleration bound, m/s^2)")
+        params = DifferentialGameParams.from_mapping(law_gains)
+        i = member_index(spec, vehicle_id)
+        if spec.leader:
+            if len(spec.offsets) != len(spec.members):
+                raise ValueError(f"{len(spec.offsets)} offsets for {len(spec.members)} members")
+            off = np.array(spec.offsets[i], dtype=float)
+
+            def at(t: float, nb: Neighbors, own: np.ndarray) -> DifferentialGameSpec:
+                lead = nb.get(spec.leader)
+                if lead is None:
+                    raise LookupError(f"leader '{spec.leader}' is not in the neighbour table")
+                return DifferentialGameSpec(params, lead[0] + off, lead[1])
+
+            return Prepared(spec, self, 0.0, at, f"F={params.F:g}, slot = {spec.leader} + {tuple(off)}")
+        r, w = spec.gains.get("slot_radius", math.nan), spec.gains.get("slot_rate", math.nan)
+        if not (math.isfinite(r) and r > 0 and math.isfinite(w)):
+            raise ValueError("differential_game without a leader needs gains slot_radius > 0 (m) and slot_rate (rad/s)")
+        reach = params.reachability_circle(r, w)
+        phase = 2.0 * math.pi * i / max(len(spec.members), 1)
+        c = np.array(spec.center, dtype=float)
+        alt = spec.altitude if math.isfinite(spec.altitude) else c[2]
+
+        def circle(t: float, nb: Neighbors, own: np.ndarray) -> DifferentialGameSpec:
+            a = phase + w * t
+            pos = np.array([c[0] + r * math.cos(a), c[1] + r * math.sin(a), alt])
+            vel = np.array([-r * w * math.sin(a), r * w * math.cos(a), 0.0])
+            acc = np.array([-r * w * w * math.cos(a), -r * w * w * math.sin(a), 0.0])
+            return DifferentialGameSpec(params, pos, vel, acc)
+
+        verdict = "reachable" if reach.reachable else f"NOT reachable ({reach.reason})"
+        return Prepared(spec, self, 0.0, circle, f"F={params.F:g}, circle r={r:g} m w={w:g} rad/s: {verdict}")
 
     def compute(self, inp: LawInput, spec_params: DifferentialGameSpec | Mapping[str, Any]) -> GuidanceOutput:
         """Acceleration command of one vehicle."""

@@ -10,8 +10,10 @@ Publishes   formation/command (GuidanceCommand) at `rate` (consensus: at its dt)
             (vehicle control then holds)
 
 Laws (ARCHITECTURE 6): bearing_circular (seed 002), differential_game (seed 000),
-consensus_4th_order (seed 001); see formation_setup for each spec's fields. A spec
-that cannot be flown is rejected with the reason and the previous one is kept.
+consensus_4th_order (seed 001), and any law registered in laws/base.py (`register_law`)
+that a spec names; see formation_setup for each spec's fields. A spec that cannot be
+flown is rejected with the reason and the previous one is kept. Bearings are passed to a
+law that `uses_bearings` (the bearing law); the others get the neighbour table.
 """
 
 from __future__ import annotations
@@ -182,7 +184,7 @@ class FormationControlAgent(Node):
         target = None
         others = []
         values: list[float] = []  # the bearings of `others` at `now`
-        if spec.law == FormationSpec.LAW_BEARING_CIRCULAR:
+        if getattr(f.law, "uses_bearings", False):  # the bearing law (and any law that says so)
             b = self.bearings
             if b is None or now - stamp_to_s(b.header.stamp) > self.bearing_timeout:
                 return "no fresh bearings"
