@@ -293,16 +293,30 @@ class TestNode:
         self.spin_until(lambda: any(ok(m) for m in box), timeout, f"a message on {topic}")
         return next(m for m in box if ok(m))
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 30.0) -> Any:
-        """Call a service once it is available; its response."""
-        cli = self.node.create_client(srv_type, name)
-        try:
-            self.spin_until(cli.service_is_ready, timeout, f"service {name}")
-            fut = cli.call_async(request)
-            self.spin_until(fut.done, timeout, f"the answer of {name}")
-            return fut.result()
-        finally:
-            self.node.destroy_client(cli)
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 30.0, attempt: float = 20.0) -> Any:
+        """Call a service once it is available; its response.
+
+        A response is lost when the server answers before it has matched this client's response
+        reader: the server logs "failed to send response (timeout): client will not receive
+        response" (rmw_fastrtps) and the client waits for ever. It happens right after a client is
+        made, most often on a loaded machine (CI run of 2026-12-22: two SITL tests' first order).
+        So the request is sent again from a new client when no answer came within `attempt` s, until
+        `timeout`: a server may then run a request twice (orders and parameter sets are idempotent)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            cli = self.node.create_client(srv_type, name)
+            try:
+                self.spin_until(cli.service_is_ready, max(deadline - time.monotonic(), 0.1), f"service {name}")
+                fut = cli.call_async(request)
+                left = deadline - time.monotonic()
+                try:
+                    self.spin_until(fut.done, max(min(attempt, left), 0.1), f"the answer of {name}")
+                    return fut.result()
+                except TimeoutError:
+                    if attempt >= left:
+                        raise
+            finally:
+                self.node.destroy_client(cli)
 
     def node_names(self) -> set[str]:
         """Fully qualified names of every node in the graph."""
